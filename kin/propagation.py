@@ -1,0 +1,440 @@
+"""From DH tolerances to tool errors: first-order bounds, exact worst case, covariance, Monte Carlo.
+
+Errors are world-frame differences ``perturbed - nominal``: position in metres, orientation as a
+rotation vector in radians (see :func:`kin.kinematics.pose_error`). Every function broadcasts over
+the leading dimensions of ``q``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from collections.abc import Callable
+
+import numpy as np
+from scipy import optimize, stats
+from scipy.stats import qmc
+
+from .kinematics import fkine, param_jacobian, pose_error
+from .robot import DHRobot
+from .tolerances import Tolerances, check_distribution, parameter_std
+
+# -- first-order worst case (seed eq. 10-11) ---------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class WorstCase:
+    """First-order worst-case bound ``e_i = Σ_k |∂p_i/∂k| Δ_k`` (metres, radians).
+
+    Attributes:
+        axis: ``(..., 3)`` bound on ``|e_x|, |e_y|, |e_z|`` (m) — the seed's max(e_i) of eq. (10).
+        global_error: ``(...)`` the seed's eq. (11), ``sqrt(max e_x² + max e_y² + max e_z²)`` (m).
+        orientation: ``(..., 3)`` bound on each rotation-vector component (rad).
+        contributions: ``(..., 6, n, 4)`` the terms ``|∂e/∂k| Δ_k``: which parameter contributes what.
+    """
+
+    axis: np.ndarray
+    global_error: np.ndarray
+    orientation: np.ndarray
+    contributions: np.ndarray
+
+    def summary(self) -> str:
+        ax = np.atleast_2d(self.axis.reshape(-1, 3))[0] * 1e3
+        eg = float(np.ravel(self.global_error)[0]) * 1e3
+        ori = np.degrees(np.atleast_2d(self.orientation.reshape(-1, 3))[0])
+        return (
+            "first-order worst case (first pose)\n"
+            f"  e_x, e_y, e_z [mm]  {ax[0]:.6f}  {ax[1]:.6f}  {ax[2]:.6f}\n"
+            f"  e_g [mm]            {eg:.6f}\n"
+            f"  orientation [deg]   {ori[0]:.6f}  {ori[1]:.6f}  {ori[2]:.6f}"
+        )
+
+
+def _bounds(robot: DHRobot, tol: Tolerances) -> np.ndarray:
+    if not isinstance(tol, Tolerances):
+        raise TypeError(f"tol: expected kin.Tolerances, got {type(tol).__name__}")
+    return tol.as_array(robot.n)
+
+
+def worst_case(robot: DHRobot, q, tol: Tolerances) -> WorstCase:
+    """First-order worst-case tool error over the tolerance box (seed eq. 10–11)."""
+    B = _bounds(robot, tol)
+    contrib = np.abs(param_jacobian(robot, q)) * B
+    e = contrib.sum(axis=(-2, -1))
+    axis = e[..., :3]
+    return WorstCase(
+        axis=axis,
+        global_error=np.sqrt((axis**2).sum(-1)),
+        orientation=e[..., 3:],
+        contributions=contrib,
+    )
+
+
+# -- exact worst case --------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class ExactWorstCase:
+    """Worst case of the exact perturbed kinematics over the tolerance box.
+
+    Attributes:
+        axis: ``(..., 3)`` max over the box of ``|e_x|, |e_y|, |e_z|`` (m).
+        global_error: ``(...)`` eq. (11) with the exact axis maxima (m).
+        norm: ``(...)`` max over the box of ``|e|`` (m); ``norm <= global_error`` always.
+        arg_delta: ``(..., 3, n, 4)`` the deviations that reach each axis maximum.
+        first_order: the :class:`WorstCase` bound at the same poses, for comparison.
+        method: ``"vertices"`` (every corner of the box, then a local polish) or ``"optimize"``.
+    """
+
+    axis: np.ndarray
+    global_error: np.ndarray
+    norm: np.ndarray
+    arg_delta: np.ndarray
+    first_order: WorstCase
+    method: str
+
+    @property
+    def ratio(self) -> np.ndarray:
+        """``(..., 3)`` exact / first-order per axis (nan where the bound is zero)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(self.first_order.axis > 0, self.axis / self.first_order.axis, np.nan)
+
+    def summary(self) -> str:
+        fo = self.first_order
+        rows = [f"exact worst case over the tolerance box ({self.method}), first pose [mm]",
+                "            exact       first-order   ratio"]
+        ax, fa, r = self.axis.reshape(-1, 3)[0], fo.axis.reshape(-1, 3)[0], self.ratio.reshape(-1, 3)[0]
+        for i, name in enumerate("xyz"):
+            rows.append(f"  e_{name}     {ax[i] * 1e3:.6f}    {fa[i] * 1e3:.6f}    {r[i]:.4f}")
+        rows.append(f"  e_g     {float(np.ravel(self.global_error)[0]) * 1e3:.6f}    "
+                    f"{float(np.ravel(fo.global_error)[0]) * 1e3:.6f}")
+        rows.append(f"  max |e| {float(np.ravel(self.norm)[0]) * 1e3:.6f}")
+        return "\n".join(rows)
+
+
+def _maximise(robot, q1, T0, B, mask, x0, objective):
+    """Local bounded maximisation (L-BFGS-B, analytic gradient) over the free parameters ``mask``.
+
+    ``objective(e, G)`` returns the value and gradient to maximise from the position error ``e (3,)``
+    and its derivative ``G (3, m)`` at the current deviations.
+    """
+
+    def f(x):
+        delta = np.zeros((robot.n, 4))
+        delta[mask] = x
+        e = fkine(robot, q1, delta)[:3, 3] - T0[:3, 3]
+        value, grad = objective(e, param_jacobian(robot, q1, delta)[:3][:, mask])
+        return -value, -grad
+
+    bounds = list(zip(-B[mask], B[mask], strict=True))
+    res = optimize.minimize(f, x0, jac=True, method="L-BFGS-B", bounds=bounds)
+    return res.x, -float(res.fun)
+
+
+def _component(row: int, sign: float):
+    return lambda e, G: (sign * e[row], sign * G[row])
+
+
+def _squared_norm(e, G):
+    return float(e @ e), 2.0 * (e @ G)
+
+
+def exact_worst_case(
+    robot: DHRobot, q, tol: Tolerances, method: str = "auto", max_vertices: int = 4096
+) -> ExactWorstCase:
+    """Maximise the exact tool position error over the box ``|δ_k| <= Δ_k``.
+
+    ``method="vertices"`` evaluates all ``2^m`` corners of the box (m = number of non-zero bounds)
+    in one batched call, then polishes the best corner of each objective with L-BFGS-B (the
+    maximum of a trigonometric function need not sit on a corner). ``"optimize"`` starts from the
+    corner that the first-order bound picks (sign of each derivative) instead. ``"auto"`` uses
+    vertices when ``2^m <= max_vertices``. Poses are handled one by one (a Python loop): use it to
+    check the first-order bound at a few poses, not along long trajectories.
+    """
+    if method not in ("auto", "vertices", "optimize"):
+        raise ValueError(f"method: expected 'auto', 'vertices' or 'optimize', got {method!r}")
+    B = _bounds(robot, tol)
+    q = robot.check_q(q)
+    batch = q.shape[:-1]
+    qf = q.reshape(-1, robot.n)
+    mask = B > 0
+    m = int(mask.sum())
+    use_vertices = method == "vertices" or (method == "auto" and 2**m <= max_vertices)
+    if use_vertices and m > 20:
+        raise ValueError(f"method='vertices' with {m} non-zero bounds means 2^{m} corners; use 'optimize'")
+    fo = worst_case(robot, q, tol)
+    axis = np.zeros((qf.shape[0], 3))
+    norm = np.zeros(qf.shape[0])
+    arg = np.zeros((qf.shape[0], 3, robot.n, 4))
+    if m:
+        if use_vertices:
+            signs = np.array(list(itertools.product((-1.0, 1.0), repeat=m)))
+            corners = np.zeros((signs.shape[0], robot.n, 4))
+            corners[:, mask] = signs * B[mask]
+        for j, q1 in enumerate(qf):
+            T0 = fkine(robot, q1)
+            if use_vertices:
+                e = fkine(robot, q1, corners)[:, :3, 3] - T0[:3, 3]
+                best_corner = np.argmax(np.abs(e), axis=0)
+                # oriented so that e_i > 0 at the start
+                starts = [np.sign(e[best_corner[i], i] or 1.0) * corners[best_corner[i], mask] for i in range(3)]
+                norm_start = corners[np.argmax((e**2).sum(-1)), mask]
+            else:
+                G = param_jacobian(robot, q1)[:3][:, mask]
+                starts = [np.where(G[i] >= 0, 1.0, -1.0) * B[mask] for i in range(3)]
+                norm_start = starts[int(np.argmax(fo.axis.reshape(-1, 3)[j]))]
+            for i in range(3):
+                # |e_i| = max(e_i, -e_i): polish both signs, -e_i from the mirrored corner
+                candidates = [_maximise(robot, q1, T0, B, mask, s * starts[i], _component(i, s)) for s in (1.0, -1.0)]
+                bx, best = max(candidates, key=lambda c: c[1])
+                axis[j, i] = abs(best)
+                arg[j, i][mask] = bx
+            _, val = _maximise(robot, q1, T0, B, mask, norm_start, _squared_norm)
+            norm[j] = math.sqrt(max(val, 0.0))
+    axis = axis.reshape(batch + (3,))
+    return ExactWorstCase(
+        axis=axis,
+        global_error=np.sqrt((axis**2).sum(-1)),
+        norm=norm.reshape(batch),
+        arg_delta=arg.reshape(batch + (3, robot.n, 4)),
+        first_order=fo,
+        method="vertices" if use_vertices else "optimize",
+    )
+
+
+# -- statistics: covariance and ellipsoids -----------------------------------------------------------
+
+
+def parameter_covariance(
+    robot: DHRobot, tol: Tolerances, distribution: str = "uniform", k_sigma: float = 3.0
+) -> np.ndarray:
+    """``(n, 4)`` variances of the parameter errors (independent, zero mean), SI units squared."""
+    return parameter_std(_bounds(robot, tol), distribution, k_sigma) ** 2
+
+
+def covariance(
+    robot: DHRobot, q, tol: Tolerances, distribution: str = "uniform", k_sigma: float = 3.0
+) -> np.ndarray:
+    """First-order covariance of the tool error, ``(..., 6, 6)``: ``Σ = G Σ_p Gᵀ``.
+
+    Rows/columns: position (m) first, then rotation vector (rad). Parameter errors are independent
+    with the standard deviation of :func:`kin.tolerances.parameter_std`.
+    """
+    var = parameter_covariance(robot, tol, distribution, k_sigma)
+    G = param_jacobian(robot, q)
+    Gf = G.reshape(G.shape[:-2] + (-1,))
+    return np.einsum("...ik,k,...jk->...ij", Gf, var.reshape(-1), Gf)
+
+
+@dataclasses.dataclass(frozen=True)
+class Ellipsoid:
+    """Confidence ellipsoid ``xᵀ Σ⁻¹ x <= χ²_k(p)`` of a k-dimensional Gaussian error.
+
+    Attributes:
+        radii: ``(..., k)`` semi-axes, largest first (units of the covariance's square root).
+        axes: ``(..., k, k)`` unit directions, column ``i`` for ``radii[..., i]``.
+        confidence: the probability p.
+        scale: ``sqrt(χ²_k(p))``, the number of standard deviations along each axis.
+    """
+
+    radii: np.ndarray
+    axes: np.ndarray
+    confidence: float
+    scale: float
+
+    @property
+    def volume(self) -> np.ndarray:
+        k = self.radii.shape[-1]
+        return math.pi ** (k / 2) / math.gamma(k / 2 + 1) * np.prod(self.radii, axis=-1)
+
+
+def ellipsoid(cov, confidence: float = 0.95) -> Ellipsoid:
+    """The ``confidence`` ellipsoid (χ² with k = ``cov.shape[-1]`` dof) of covariance ``cov (..., k, k)``.
+
+    Use the 3x3 position block for a position ellipsoid, a 2x2 block for its projection on a plane.
+    """
+    cov = np.asarray(cov, dtype=float)
+    if cov.ndim < 2 or cov.shape[-1] != cov.shape[-2]:
+        raise ValueError(f"cov: expected shape (..., k, k), got {cov.shape}")
+    if not np.isfinite(cov).all():
+        raise ValueError("cov: must be finite")
+    if not (0.0 < confidence < 1.0):
+        raise ValueError(f"confidence: expected a probability in (0, 1), got {confidence!r}")
+    k = cov.shape[-1]
+    w, V = np.linalg.eigh(0.5 * (cov + np.swapaxes(cov, -1, -2)))
+    w, V = w[..., ::-1], V[..., ::-1]
+    scale = math.sqrt(stats.chi2.ppf(confidence, k))
+    return Ellipsoid(radii=scale * np.sqrt(np.clip(w, 0.0, None)), axes=V, confidence=confidence, scale=scale)
+
+
+# -- Monte Carlo on the exact kinematics -------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class MonteCarloResult:
+    """Samples of the exact tool error ``FK(perturbed) - FK(nominal)``.
+
+    Attributes:
+        errors: ``(n_samples, ..., 6)`` position (m) and rotation vector (rad), or ``None`` when
+            ``keep_errors=False``.
+        position_norm: ``(n_samples, ...)`` ``|e_p|`` (m).
+        mean: ``(..., 6)`` sample mean.
+        covariance: ``(..., 6, 6)`` sample covariance (position block first).
+        axis_max: ``(..., 3)`` sample maxima of ``|e_x|, |e_y|, |e_z|`` (m).
+        global_error: ``(...)`` eq. (11) from the sample maxima (m).
+        orientation_max: ``(..., 3)`` sample maxima of each ``|rotation-vector component|`` (rad).
+        n_samples, distribution, sampler: how it was drawn.
+    """
+
+    errors: np.ndarray | None
+    position_norm: np.ndarray
+    mean: np.ndarray
+    covariance: np.ndarray
+    axis_max: np.ndarray
+    global_error: np.ndarray
+    orientation_max: np.ndarray
+    n_samples: int
+    distribution: str
+    sampler: str
+
+    def quantile(self, p) -> np.ndarray:
+        """Quantile(s) ``p`` of ``|e_p|`` over the samples (m), shape ``p.shape + (...)``."""
+        return np.quantile(self.position_norm, p, axis=0)
+
+    def summary(self) -> str:
+        q50, q95, q99 = (float(np.ravel(self.quantile(p))[0]) * 1e3 for p in (0.5, 0.95, 0.99))
+        ax = self.axis_max.reshape(-1, 3)[0] * 1e3
+        sd = np.sqrt(np.diagonal(self.covariance, axis1=-2, axis2=-1)).reshape(-1, 6)[0]
+        return (
+            f"Monte Carlo, {self.n_samples} samples ({self.distribution}, {self.sampler}), first pose\n"
+            f"  std x, y, z [mm]       {sd[0] * 1e3:.6f}  {sd[1] * 1e3:.6f}  {sd[2] * 1e3:.6f}\n"
+            f"  max |e_x|,|e_y|,|e_z|  {ax[0]:.6f}  {ax[1]:.6f}  {ax[2]:.6f}\n"
+            f"  e_g [mm]               {float(np.ravel(self.global_error)[0]) * 1e3:.6f}\n"
+            f"  |e| median/95%/99% [mm] {q50:.6f} / {q95:.6f} / {q99:.6f}"
+        )
+
+
+def sample_deviations(
+    robot: DHRobot,
+    tol: Tolerances,
+    n_samples: int,
+    distribution: str = "uniform",
+    seed: int | np.random.Generator | None = 0,
+    sampler: str = "random",
+    k_sigma: float = 3.0,
+) -> np.ndarray:
+    """``(n_samples, n, 4)`` random DH deviations within the tolerances (SI).
+
+    ``"uniform"`` draws each parameter on ``[-Δ, Δ]``; ``"normal"`` with σ = Δ/k_sigma (unbounded).
+    ``sampler="sobol"`` uses a scrambled Sobol sequence (scipy.stats.qmc) instead of pseudo-random
+    numbers. Parameters with a zero bound stay exactly zero.
+    """
+    return _Sampler(robot, tol, distribution, seed, sampler, k_sigma).draw(n_samples)
+
+
+class _Sampler:
+    def __init__(self, robot, tol, distribution, seed, sampler, k_sigma):
+        check_distribution(distribution)
+        if sampler not in ("random", "sobol"):
+            raise ValueError(f"sampler: expected 'random' or 'sobol', got {sampler!r}")
+        self.n = robot.n
+        self.B = _bounds(robot, tol)
+        self.mask = self.B > 0
+        self.sd = parameter_std(self.B, distribution, k_sigma)[self.mask]
+        self.lim = self.B[self.mask]
+        self.distribution = distribution
+        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        m = int(self.mask.sum())
+        self.sobol = qmc.Sobol(d=m, scramble=True, rng=self.rng) if (sampler == "sobol" and m) else None
+
+    def draw(self, k: int) -> np.ndarray:
+        out = np.zeros((k, self.n, 4))
+        m = int(self.mask.sum())
+        if not m or not k:
+            return out
+        if self.sobol is not None:
+            u = self.sobol.random(k)
+            if self.distribution == "uniform":
+                x = (2.0 * u - 1.0) * self.lim
+            else:
+                x = stats.norm.ppf(np.clip(u, 1e-12, 1 - 1e-12)) * self.sd
+        elif self.distribution == "uniform":
+            x = self.rng.uniform(-1.0, 1.0, size=(k, m)) * self.lim
+        else:
+            x = self.rng.standard_normal((k, m)) * self.sd
+        out[:, self.mask] = x
+        return out
+
+
+def _check_count(name: str, value, minimum: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise ValueError(f"{name}: expected an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def monte_carlo(
+    robot: DHRobot,
+    q,
+    tol: Tolerances,
+    n_samples: int = 10_000,
+    distribution: str = "uniform",
+    seed: int | np.random.Generator | None = 0,
+    sampler: str = "random",
+    k_sigma: float = 3.0,
+    chunk_size: int = 1 << 17,
+    keep_errors: bool = True,
+    progress: Callable[[int, int], None] | None = None,
+) -> MonteCarloResult:
+    """Monte Carlo of the exact perturbed kinematics.
+
+    Each sample is one perturbed robot (deviations from :func:`sample_deviations`), evaluated at
+    every pose of ``q (..., n)``. Work is done in chunks of ``chunk_size`` samples so memory stays
+    bounded (the kept ``errors`` array is the only thing that grows with ``n_samples``; pass
+    ``keep_errors=False`` to drop it). ``progress(done, total)`` is called after each chunk.
+    """
+    n_samples = _check_count("n_samples", n_samples, 2)
+    chunk_size = _check_count("chunk_size", chunk_size)
+    q = robot.check_q(q)
+    batch = q.shape[:-1]
+    sampler_ = _Sampler(robot, tol, distribution, seed, sampler, k_sigma)
+    T0 = fkine(robot, q)
+    per_chunk = max(1, chunk_size // max(1, math.prod(batch)))
+    errors = np.empty((n_samples,) + batch + (6,)) if keep_errors else None
+    norms = np.empty((n_samples,) + batch)
+    s1 = np.zeros(batch + (6,))
+    abs_max = np.zeros(batch + (6,))
+    done = 0
+    # accumulate about the first chunk's mean, for a numerically stable covariance
+    shift = None
+    s2 = np.zeros(batch + (6, 6))
+    while done < n_samples:
+        k = min(per_chunk, n_samples - done)
+        delta = sampler_.draw(k).reshape((k,) + (1,) * len(batch) + (robot.n, 4))
+        e = pose_error(fkine(robot, q, delta), T0)
+        if shift is None:
+            shift = e.mean(axis=0)
+        c = e - shift
+        s1 += c.sum(axis=0)
+        s2 += np.einsum("k...i,k...j->...ij", c, c)
+        np.maximum(abs_max, np.abs(e).max(axis=0), out=abs_max)
+        norms[done : done + k] = np.linalg.norm(e[..., :3], axis=-1)
+        if errors is not None:
+            errors[done : done + k] = e
+        done += k
+        if progress is not None:
+            progress(done, n_samples)
+    mean_c = s1 / n_samples
+    cov = (s2 - n_samples * mean_c[..., :, None] * mean_c[..., None, :]) / (n_samples - 1)
+    return MonteCarloResult(
+        errors=errors,
+        position_norm=norms,
+        mean=mean_c + shift,
+        covariance=cov,
+        axis_max=abs_max[..., :3],
+        global_error=np.sqrt((abs_max[..., :3] ** 2).sum(-1)),
+        orientation_max=abs_max[..., 3:],
+        n_samples=n_samples,
+        distribution=distribution,
+        sampler=sampler,
+    )

@@ -1,0 +1,254 @@
+"""Robot definition files (TOML) and the bundled presets.
+
+The format, with units stated in the file (a complete example is ``assets/robots/puma560.toml``)::
+
+    format = "armtol-robot/1"
+    name = "puma560"
+    convention = "modified"          # "standard" or "modified" DH
+    description = "..."              # optional: where the numbers come from
+
+    [units]
+    length = "mm"                    # "m" or "mm": a, d, base/tool xyz, prismatic q
+    angle = "deg"                    # "rad" or "deg": alpha, theta, base/tool rpy, revolute q
+
+    [[links]]                        # one table per link, in order; row i of the DH table
+    alpha = 0.0                      # standard: alpha_i;  modified: alpha_{i-1}
+    a = 0.0                          # standard: a_i;      modified: a_{i-1}
+    theta = 0.0                      # theta_i (the joint offset for a revolute joint)
+    d = 0.0                          # d_i (the joint offset for a prismatic joint)
+    type = "R"                       # optional, "R" (default) or "P"
+    qlim = [-160.0, 160.0]           # optional joint limits
+
+    [base]                           # optional world-from-frame-0 transform
+    xyz = [0.0, 0.0, 0.0]
+    rpy = [0.0, 0.0, 0.0]            # roll, pitch, yaw about fixed x, y, z: R = Rz(yaw) Ry(pitch) Rx(roll)
+
+    [tool]                           # optional frame-n-from-tool transform, same keys as [base]
+
+    [named_poses]                    # optional named joint vectors, in the file's units
+    qz = [0, 0, 0, 0, 0, 0]
+
+Files are parsed with :mod:`tomllib` (no code is ever evaluated). Unknown keys, missing fields,
+wrong lengths and non-finite numbers raise :class:`~kin.robot.RobotDefinitionError` naming the field.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .robot import DHRobot, RobotDefinitionError
+
+FORMAT = "armtol-robot/1"
+ROBOT_DIR = Path(__file__).resolve().parent.parent / "assets" / "robots"
+"""Where the bundled robot files live (also installed beside the packages)."""
+
+_PRESETS = {
+    ("puma560", "modified"): "puma560.toml",
+    ("puma560", "standard"): "puma560_standard.toml",
+    ("stanford", "standard"): "stanford.toml",
+    ("ur5", "standard"): "ur5.toml",
+    ("planar2", "standard"): "planar2.toml",
+}
+_LENGTH = {"m": 1.0, "mm": 1e-3}
+_ANGLE = {"rad": 1.0, "deg": math.pi / 180.0}
+_TOP_KEYS = {"format", "name", "convention", "description", "units", "links", "base", "tool", "named_poses"}
+_LINK_KEYS = {"alpha", "a", "theta", "d", "type", "qlim"}
+_FRAME_KEYS = {"xyz", "rpy"}
+
+
+def preset_names() -> list[str]:
+    """Names accepted by :func:`load_robot` besides file paths."""
+    return sorted({name for name, _ in _PRESETS})
+
+
+def _reject_unknown(where: str, table: dict, allowed: set[str]) -> None:
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise RobotDefinitionError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+
+
+def _number(where: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise RobotDefinitionError(f"{where}: expected a number, got {value!r}")
+    if not math.isfinite(value):
+        raise RobotDefinitionError(f"{where}: must be finite, got {value!r}")
+    return float(value)
+
+
+def _numbers(where: str, value: Any, length: int) -> list[float]:
+    if not isinstance(value, list) or len(value) != length:
+        raise RobotDefinitionError(f"{where}: expected a list of {length} numbers, got {value!r}")
+    return [_number(f"{where}[{i}]", v) for i, v in enumerate(value)]
+
+
+def _frame(where: str, table: Any, lu: float, au: float) -> np.ndarray:
+    if not isinstance(table, dict):
+        raise RobotDefinitionError(f"{where}: expected a table with xyz and/or rpy")
+    _reject_unknown(where, table, _FRAME_KEYS)
+    T = np.eye(4)
+    T[:3, 3] = np.array(_numbers(f"{where}.xyz", table.get("xyz", [0, 0, 0]), 3)) * lu
+    rpy = np.array(_numbers(f"{where}.rpy", table.get("rpy", [0, 0, 0]), 3)) * au
+    T[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()
+    return T
+
+
+def robot_from_dict(data: dict, origin: str = "<dict>") -> DHRobot:
+    """Build a robot from the parsed contents of a robot file (see the module docstring)."""
+    if not isinstance(data, dict):
+        raise RobotDefinitionError(f"{origin}: expected a table at top level")
+    _reject_unknown(origin, data, _TOP_KEYS)
+    fmt = data.get("format", FORMAT)
+    if fmt != FORMAT:
+        raise RobotDefinitionError(f"format: expected {FORMAT!r}, got {fmt!r}")
+    for key in ("name", "convention", "units", "links"):
+        if key not in data:
+            raise RobotDefinitionError(f"{key}: missing (required in every robot file)")
+    units = data["units"]
+    if not isinstance(units, dict):
+        raise RobotDefinitionError("units: expected a table with length and angle")
+    _reject_unknown("units", units, {"length", "angle"})
+    for key, table in (("length", _LENGTH), ("angle", _ANGLE)):
+        if key not in units:
+            raise RobotDefinitionError(f"units.{key}: missing; one of {sorted(table)}")
+        if units[key] not in table:
+            raise RobotDefinitionError(f"units.{key}: expected one of {sorted(table)}, got {units[key]!r}")
+    lu, au = _LENGTH[units["length"]], _ANGLE[units["angle"]]
+
+    links = data["links"]
+    if not isinstance(links, list) or not links:
+        raise RobotDefinitionError("links: expected one [[links]] table per link (at least one)")
+    cols: dict[str, list[float]] = {k: [] for k in ("alpha", "a", "theta", "d")}
+    types, qlims = [], []
+    for i, link in enumerate(links):
+        where = f"links[{i}]"
+        if not isinstance(link, dict):
+            raise RobotDefinitionError(f"{where}: expected a table")
+        _reject_unknown(where, link, _LINK_KEYS)
+        for key, unit in (("alpha", au), ("a", lu), ("theta", au), ("d", lu)):
+            if key not in link:
+                raise RobotDefinitionError(f"{where}.{key}: missing")
+            cols[key].append(_number(f"{where}.{key}", link[key]) * unit)
+        jt = link.get("type", "R")
+        if jt not in ("R", "P"):
+            raise RobotDefinitionError(f"{where}.type: expected 'R' or 'P', got {jt!r}")
+        types.append(jt)
+        if "qlim" in link:
+            unit = au if jt == "R" else lu
+            qlims.append([v * unit for v in _numbers(f"{where}.qlim", link["qlim"], 2)])
+        else:
+            qlims.append(None)
+    if all(q is None for q in qlims):
+        qlim = None
+    elif any(q is None for q in qlims):
+        missing = [i for i, q in enumerate(qlims) if q is None]
+        raise RobotDefinitionError(f"links[{missing[0]}].qlim: missing (give limits for every link or none)")
+    else:
+        qlim = np.array(qlims)
+
+    q_unit = np.array([au if t == "R" else lu for t in types])
+    poses = data.get("named_poses", {})
+    if not isinstance(poses, dict):
+        raise RobotDefinitionError("named_poses: expected a table of name = [values]")
+    named = {k: np.array(_numbers(f"named_poses.{k}", v, len(links))) * q_unit for k, v in poses.items()}
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise RobotDefinitionError(f"description: expected a string, got {description!r}")
+    return DHRobot(
+        name=data["name"],
+        convention=data["convention"],
+        joint_types="".join(types),
+        qlim=qlim,
+        base=_frame("base", data["base"], lu, au) if "base" in data else None,
+        tool=_frame("tool", data["tool"], lu, au) if "tool" in data else None,
+        named_poses=named,
+        description=description,
+        **cols,
+    )
+
+
+def load_robot(path_or_name: str | Path, convention: str | None = None) -> DHRobot:
+    """Load a robot file, or a bundled preset by name (see :func:`preset_names`).
+
+    For a preset, ``convention`` picks the table (``puma560`` exists in ``"modified"``, the
+    default, and ``"standard"``). For a file, a given ``convention`` must match the file's.
+    """
+    key = str(path_or_name)
+    lower = key.lower()
+    if lower in preset_names():
+        conventions = [c for (n, c) in _PRESETS if n == lower]
+        conv = convention or ("modified" if "modified" in conventions else conventions[0])
+        if (lower, conv) not in _PRESETS:
+            raise RobotDefinitionError(f"convention: preset {lower!r} exists in {conventions}, not {conv!r}")
+        path = ROBOT_DIR / _PRESETS[(lower, conv)]
+    else:
+        path = Path(path_or_name)
+        if not path.is_file():
+            raise RobotDefinitionError(
+                f"robot: {key!r} is neither a preset ({', '.join(preset_names())}) nor a readable file"
+            )
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise RobotDefinitionError(f"{path.name}: not valid TOML: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise RobotDefinitionError(f"{path.name}: not a UTF-8 text file") from exc
+    robot = robot_from_dict(data, origin=path.name)
+    if convention is not None and robot.convention != convention:
+        raise RobotDefinitionError(f"convention: {path.name} is {robot.convention!r}, not {convention!r}")
+    return robot
+
+
+def puma560(convention: str = "modified") -> DHRobot:
+    """The PUMA 560: Craig's modified DH table (default) or Corke's standard DH table."""
+    return load_robot("puma560", convention=convention)
+
+
+def _fmt(x: float) -> str:
+    return repr(float(round(x, 12)))
+
+
+def robot_to_toml(robot: DHRobot) -> str:
+    """The robot as a robot file (mm and degrees); :func:`robot_from_dict` reads it back."""
+    lu, au = 1e3, 180.0 / math.pi
+    out = [
+        f'format = "{FORMAT}"',
+        f"name = {json.dumps(robot.name)}",
+        f'convention = "{robot.convention}"',
+    ]
+    if robot.description:
+        out.append('description = """' + robot.description.replace('"""', "'''") + '"""')
+    out += ["", "[units]", 'length = "mm"', 'angle = "deg"']
+    for i in range(robot.n):
+        jt = robot.joint_types[i]
+        out += [
+            "",
+            "[[links]]",
+            f"alpha = {_fmt(robot.alpha[i] * au)}",
+            f"a = {_fmt(robot.a[i] * lu)}",
+            f"theta = {_fmt(robot.theta[i] * au)}",
+            f"d = {_fmt(robot.d[i] * lu)}",
+            f'type = "{jt}"',
+        ]
+        if robot.qlim is not None:
+            u = au if jt == "R" else lu
+            out.append(f"qlim = [{_fmt(robot.qlim[i, 0] * u)}, {_fmt(robot.qlim[i, 1] * u)}]")
+    for key in ("base", "tool"):
+        T = getattr(robot, key)
+        if not np.allclose(T, np.eye(4)):
+            rpy = Rotation.from_matrix(T[:3, :3]).as_euler("xyz") * au
+            xyz = T[:3, 3] * lu
+            out += ["", f"[{key}]", f"xyz = [{', '.join(_fmt(v) for v in xyz)}]",
+                    f"rpy = [{', '.join(_fmt(v) for v in rpy)}]"]
+    if robot.named_poses:
+        q_unit = np.where(robot.is_revolute, au, lu)
+        out += ["", "[named_poses]"]
+        for k, v in robot.named_poses.items():
+            out.append(f"{json.dumps(k)} = [{', '.join(_fmt(x) for x in v * q_unit)}]")
+    return "\n".join(out) + "\n"
