@@ -110,44 +110,11 @@ def link_frames(robot: DHRobot, q, delta=None) -> np.ndarray:
     return F.reshape(batch + (robot.n + 1, 4, 4))
 
 
-def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    out = np.empty(np.broadcast_shapes(u.shape, v.shape))
-    out[..., 0] = u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1]
-    out[..., 1] = u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2]
-    out[..., 2] = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
-    return out
+def _chunked(robot: DHRobot, q, delta, fill, tail: tuple[int, ...]) -> np.ndarray:
+    """Allocate ``(..., *tail)`` and let ``fill(raw_frames, out_rows)`` write it chunk by chunk.
 
-
-def _axes(robot: DHRobot, F: np.ndarray):
-    """Per link: the rotation axis and a point on it for alpha and theta (world frame).
-
-    Standard DH ``Rz(theta) Tz(d) Tx(a) Rx(alpha)``: theta turns about z_{i-1} through o_{i-1}, d
-    slides along z_{i-1}, a along x_i, alpha turns about x_i through o_i. Modified DH
-    ``Rx(alpha) Tx(a) Rz(theta) Tz(d)``: alpha about x_{i-1} through o_{i-1}, a along x_{i-1},
-    theta about z_i through o_i, d along z_i.
+    Chunking bounds the raw-frame scratch memory to ``_CHUNK`` poses whatever the batch size.
     """
-    n = robot.n
-    X, Z, O = F[:, :, :3, 0], F[:, :, :3, 2], F[:, :, :3, 3]
-    if robot.modified:
-        return X[:, :n], O[:, :n], Z[:, 1 : n + 1], O[:, 1 : n + 1]
-    return X[:, 1 : n + 1], O[:, 1 : n + 1], Z[:, :n], O[:, :n]
-
-
-def _param_columns(robot: DHRobot, F: np.ndarray) -> np.ndarray:
-    """``(N, 6, n, 4)`` derivative of (tool position, small rotation) w.r.t. (alpha, a, theta, d)."""
-    ux, ox, uz, oz = _axes(robot, F)
-    p = F[:, robot.n + 1, None, :3, 3]
-    G = np.zeros((F.shape[0], robot.n, 4, 6))
-    G[..., 0, :3] = _cross(ux, p - ox)
-    G[..., 0, 3:] = ux
-    G[..., 1, :3] = ux
-    G[..., 2, :3] = _cross(uz, p - oz)
-    G[..., 2, 3:] = uz
-    G[..., 3, :3] = uz
-    return G.transpose(0, 3, 1, 2)
-
-
-def _chunked(robot: DHRobot, q, delta, per_chunk, tail: tuple[int, ...]) -> np.ndarray:
     batch, qf, pf = _prepare(robot, q, delta)
     N = math.prod(batch)
     out = np.empty((N,) + tail)
@@ -155,7 +122,7 @@ def _chunked(robot: DHRobot, q, delta, per_chunk, tail: tuple[int, ...]) -> np.n
         e = min(N, s + _CHUNK)
         qs = qf if qf.shape[0] == 1 else qf[s:e]
         ps = pf if pf.shape[0] == 1 else pf[s:e]
-        out[s:e] = per_chunk(_raw_frames(robot, qs, ps, e - s))
+        fill(_raw_frames(robot, qs, ps, e - s), out[s:e])
     return out.reshape(batch + tail)
 
 
@@ -168,7 +135,7 @@ def param_jacobian(robot: DHRobot, q, delta=None) -> np.ndarray:
     ``robot.params + delta`` when ``delta`` is given. This is the seed's eq. (8) done exactly: each
     parameter moves the chain by a unit twist about or along a known axis.
     """
-    return _chunked(robot, q, delta, lambda F: _param_columns(robot, F), (6, robot.n, 4))
+    return _chunked(robot, q, delta, lambda F, out: _kernels.twists(F, robot.modified, out), (6, robot.n, 4))
 
 
 def jacobian(robot: DHRobot, q, delta=None) -> np.ndarray:
@@ -180,10 +147,12 @@ def jacobian(robot: DHRobot, q, delta=None) -> np.ndarray:
     k = np.where(robot.is_revolute, 2, 3)
     cols = np.arange(robot.n)
 
-    def per_chunk(F):
-        return _param_columns(robot, F)[:, :, cols, k]
+    def fill(F, out):
+        G = np.empty((F.shape[0], 6, robot.n, 4))
+        _kernels.twists(F, robot.modified, G)
+        out[...] = G[:, :, cols, k]
 
-    return _chunked(robot, q, delta, per_chunk, (6, robot.n))
+    return _chunked(robot, q, delta, fill, (6, robot.n))
 
 
 def rotation_error(R: np.ndarray, R0: np.ndarray) -> np.ndarray:

@@ -96,6 +96,14 @@ class Tolerances:
         out[prismatic, 3] = B[prismatic, 3]
         return Tolerances.from_array(out)
 
+    def static(self, joint_types: str | None = None) -> Tolerances:
+        """The complement of :meth:`repeatability`: the machining/assembly bounds only."""
+        n = len(joint_types) if joint_types is not None else None
+        B = self.as_array(n) if n is not None else None
+        if B is None:
+            return Tolerances(alpha=self.alpha, a=self.a, d=self.d)
+        return Tolerances.from_array(B - self.repeatability(joint_types).as_array(n))
+
     def scaled(self, factor: float) -> Tolerances:
         """All bounds multiplied by ``factor`` (>= 0)."""
         return Tolerances(*(np.asarray(getattr(self, f)) * factor for f in ("alpha", "a", "theta", "d")))
