@@ -1,0 +1,236 @@
+"""The viewer's session logic, driven in-process on a real server bound to a free loopback port."""
+
+from __future__ import annotations
+
+import re
+import urllib.error
+import urllib.request
+
+import numpy as np
+import pytest
+
+import kin
+from viz import geometry
+from viz.model import ViewState, compute
+from viz.server import ArmtolServer
+
+
+@pytest.fixture
+def app():
+    server = ArmtolServer(kin.puma560(), host="127.0.0.1", port=0, shared=True)
+    try:
+        yield server
+    finally:
+        server.stop()
+
+
+def eg_readout(session) -> tuple[float, float]:
+    text = session.readout.content
+    m = re.search(r"\*\*e_g \[mm\]\*\* \| ([0-9.]+) \| ([0-9.]+)", text)
+    return float(m.group(1)), float(m.group(2))
+
+
+def test_model_matches_kin(puma):
+    st = ViewState.default(puma)
+    view = compute(st)
+    tol = kin.Tolerances.from_array(st.bounds)
+    wc = kin.worst_case(puma, st.q, tol)
+    assert view.accuracy.global_error == pytest.approx(wc.global_error, rel=1e-12)
+    rep = kin.worst_case(puma, st.q, tol.repeatability())
+    assert view.repeatability.global_error == pytest.approx(rep.global_error, rel=1e-12)
+    cov = kin.covariance(puma, st.q, tol)[:3, :3]
+    np.testing.assert_allclose(view.accuracy.radii, kin.ellipsoid(cov, 0.95).radii, rtol=1e-12)
+    np.testing.assert_allclose(view.tool, kin.fkine(puma, st.q)[:3, 3])
+    # the ghost is the perturbed arm, its deviation scaled about the nominal points
+    pert = kin.fkine(puma, st.q, st.delta)[:3, 3]
+    np.testing.assert_allclose(view.ghost.tool, view.tool + st.exaggeration * (pert - view.tool), atol=1e-12)
+    np.testing.assert_allclose(view.ghost_error, pert - view.tool, atol=1e-15)
+    assert np.all(np.abs(st.delta) <= st.bounds + 1e-18)
+
+
+def test_skeleton_segments_chain_the_frames(puma, puma_std):
+    for robot in (puma, puma_std, kin.load_robot("stanford")):
+        q = next(iter(robot.named_poses.values()))
+        sk = geometry.skeleton(robot, q)
+        F = kin.link_frames(robot, q)
+        # consecutive segments join up and visit every frame origin, ending at the tool
+        np.testing.assert_allclose(sk.ends[robot.n:2 * robot.n], F[1:, :3, 3] if np.allclose(robot.tool, np.eye(4))
+                                   else np.concatenate([F[1:-1, :3, 3], sk.ends[2 * robot.n - 1:2 * robot.n]]),
+                                   atol=1e-12)
+        np.testing.assert_allclose(sk.ends[-1], kin.fkine(robot, q)[:3, 3], atol=1e-12)
+        lengths = np.linalg.norm(sk.ends - sk.starts, axis=1)
+        # total drawn length = sum |a| + |d| (+ prismatic extensions)
+        d = robot.d + np.where(robot.is_revolute, 0, q)
+        assert lengths.sum() == pytest.approx(np.abs(robot.a).sum() + np.abs(d).sum(), rel=1e-9)
+
+
+def test_quaternions_turn_z_onto_directions():
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(50, 3))
+    d = np.concatenate([d, [[0, 0, 1], [0, 0, -1]]])
+    q = geometry.quat_z_to(d)
+    R = Rotation.from_quat(np.c_[q[:, 1:], q[:, :1]])
+    np.testing.assert_allclose(R.apply([0, 0, 1]), d / np.linalg.norm(d, axis=1, keepdims=True), atol=1e-12)
+
+
+def test_tolerance_input_changes_readout_and_matches_kin(app):
+    s = app.shared_session
+    before = eg_readout(s)
+    da = s.tol_inputs[0]  # Δa [mm], all links
+    da.value = 0.2
+    after = eg_readout(s)
+    assert after[0] > before[0] and after[1] == before[1]  # a is not a joint variable
+    tol = kin.Tolerances.from_mm_deg(a=0.2, d=0.05, alpha=0.01, theta=0.01)
+    want = kin.worst_case(s.state.robot, s.state.q, tol).global_error * 1e3
+    assert after[0] == pytest.approx(want, abs=1e-4)
+
+
+def test_per_link_tolerance_and_mode(app):
+    s = app.shared_session
+    s.link_dropdown.value = "link 2"
+    s.tol_inputs[3].value = 1.0  # Δθ [deg] on link 2 only
+    assert s.state.bounds[1, 2] == pytest.approx(np.radians(1.0))
+    assert s.state.bounds[0, 2] == pytest.approx(np.radians(0.01))
+    s.mode_dropdown.value = "repeatability"
+    assert s.state.mode == "repeatability"
+    tol = kin.Tolerances.from_array(s.state.bounds).repeatability()
+    assert s.view.current.global_error == pytest.approx(kin.worst_case(s.state.robot, s.state.q, tol).global_error)
+
+
+def test_joint_slider_moves_the_arm(app):
+    s = app.shared_session
+    s.joint_sliders[0].value = 30.0
+    assert s.state.q[0] == pytest.approx(np.radians(30.0))
+    np.testing.assert_allclose(s.view.tool, kin.fkine(s.state.robot, s.state.q)[:3, 3])
+
+
+def test_monte_carlo_cloud_uses_float32_offsets(app):
+    s = app.shared_session
+    s.mc_input.value = 2000
+    assert s.view.mc.n_samples == 2000
+    assert s.overlay_cloud is not None and s.overlay_cloud.points.dtype == np.float32
+    spread = s.overlay_cloud.points.std(0)
+    assert np.all(spread > 0)  # sub-mm spread survives (offsets about the tool, float32)
+    assert "Monte Carlo (2000 samples" in s.readout.content
+
+
+def test_bad_values_notify_and_keep_state(app):
+    s = app.shared_session
+    seen = []
+    s._notify = lambda client, title, body, color=None, **kw: seen.append((title, body))
+    good = s.state.bounds.copy()
+    s.tol_inputs[0].value = -1.0
+    assert seen and "a ± bound must be a number >= 0" in seen[-1][1]
+    np.testing.assert_array_equal(s.state.bounds, good)
+    s.mc_input.value = 10**7
+    assert "Monte Carlo samples" in seen[-1][1]
+
+    def boom(event):
+        raise RuntimeError("handler exploded")
+
+    s.guarded(boom)(None)
+    assert seen[-1][0] == "Something went wrong" and "handler exploded" in seen[-1][1]
+    s.joint_sliders[1].value = -30.0  # still alive
+    assert s.state.q[1] == pytest.approx(np.radians(-30.0))
+
+
+def test_robot_switch_rebuilds_controls(app):
+    s = app.shared_session
+    s.robot_dropdown.value = "stanford (standard DH)"
+    assert s.state.robot.name == "stanford" and len(s.joint_sliders) == 6
+    assert s.joint_sliders[2].label == "q3 [mm]"
+    s.robot_dropdown.value = "planar2 (standard DH)"
+    assert len(s.joint_sliders) == 2 and s.state.bounds.shape == (2, 4)
+
+
+def test_upload_of_a_malformed_robot_file_is_reported(app):
+    s = app.shared_session
+    seen = []
+    s._notify = lambda client, title, body, color=None, **kw: seen.append((title, body))
+
+    class Upload:
+        def __init__(self, name, content):
+            self.name, self.content = name, content
+
+    class Event:
+        client = None
+
+        def __init__(self, f):
+            self.target = type("T", (), {"value": f})()
+
+    s.guarded(s._on_upload)(Event(Upload("bad.toml", b'name = "x"\n')))
+    assert "missing" in seen[-1][1]
+    s.guarded(s._on_upload)(Event(Upload("bin.toml", b"\xff\xfe")))
+    assert "not a TOML robot file" in seen[-1][1]
+    good = kin.robot_to_toml(kin.load_robot("ur5")).encode()
+    s.guarded(s._on_upload)(Event(Upload("ur5.toml", good)))
+    assert s.state.robot.name == "ur5"
+
+
+def test_path_and_doe(app):
+    s = app.shared_session
+    s.guarded(s._on_add_waypoint)(None)
+    s.joint_sliders[0].value = 40.0
+    s.guarded(s._on_add_waypoint)(None)
+    assert s.path is not None and len(s.path) == 31
+    assert s.path_plot.visible
+    s.scrub.value = 1.0
+    assert s.state.q[0] == pytest.approx(np.radians(40.0))
+    s.guarded(s._on_doe)(None)
+    s._doe_thread.join(timeout=60)
+    assert "share" in s.doe_md.content and s.doe_plot.visible
+
+
+def test_token_and_origin_guard(app):
+    base = f"http://127.0.0.1:{app.port}"
+    with urllib.request.urlopen(f"{base}/{app.token}/") as r:
+        assert r.status == 200 and b"<html" in r.read(2000).lower()
+    with pytest.raises(urllib.error.HTTPError) as e:
+        urllib.request.urlopen(f"{base}/")
+    assert e.value.code == 403
+    req = urllib.request.Request(f"{base}/{app.token}/", headers={"Origin": "http://evil.example"})
+    with pytest.raises(urllib.error.HTTPError) as e:
+        urllib.request.urlopen(req)
+    assert e.value.code == 403
+    with pytest.raises(urllib.error.HTTPError) as e:
+        urllib.request.urlopen(f"{base}/{app.token}/../../etc/passwd")
+    assert e.value.code in (403, 404)
+
+
+def test_websocket_needs_token_and_same_origin(app):
+    import asyncio
+
+    import viser
+    import websockets
+
+    proto = f"viser-v{viser.__version__}"
+
+    async def attempt(path, origin=None):
+        headers = {"Origin": origin} if origin else None
+        try:
+            async with websockets.connect(f"ws://127.0.0.1:{app.port}{path}", subprotocols=[proto],
+                                          additional_headers=headers, open_timeout=5, max_size=None) as ws:
+                await asyncio.wait_for(ws.recv(), 5)
+                return "open"
+        except websockets.exceptions.InvalidStatus as exc:
+            return exc.response.status_code
+
+    assert asyncio.run(attempt(f"/{app.token}")) == "open"
+    assert asyncio.run(attempt("/")) == 403
+    assert asyncio.run(attempt(f"/{app.token}", origin="http://evil.example")) == 403
+    assert asyncio.run(attempt(f"/{app.token}", origin=f"http://127.0.0.1:{app.port}")) == "open"
+
+
+def test_serve_binds_loopback_and_reports_a_busy_port():
+    first = ArmtolServer(kin.puma560(), port=0)
+    try:
+        second = ArmtolServer(kin.puma560(), port=first.port)
+        try:
+            assert second.port != first.port
+            assert second.server.get_host() == "127.0.0.1"
+        finally:
+            second.stop()
+    finally:
+        first.stop()
