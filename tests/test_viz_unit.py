@@ -175,12 +175,12 @@ def test_path_and_doe(app):
     s.joint_sliders[0].value = 40.0
     s.guarded(s._on_add_waypoint)(None)
     assert s.path is not None and len(s.path) == 31
-    assert s.path_plot.visible
+    assert s.path_plot is not None and s.path_plot.figure is not None
     s.scrub.value = 1.0
     assert s.state.q[0] == pytest.approx(np.radians(40.0))
     s.guarded(s._on_doe)(None)
     s._doe_thread.join(timeout=60)
-    assert "share" in s.doe_md.content and s.doe_plot.visible
+    assert "share" in s.doe_md.content and s.doe_plot is not None
 
 
 def test_token_and_origin_guard(app):

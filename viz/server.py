@@ -50,6 +50,7 @@ class ArmtolServer:
         with guarded_websockets(self.token), contextlib.redirect_stdout(io.StringIO()):
             self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.scene.configure_environment_map(None)  # 11-13 s first frame in software WebGL otherwise
+        self.server.scene.configure_default_lights(enabled=True, cast_shadow=False)  # shadows: slow first frame
         self.server.gui.configure_theme(control_width="large", show_share_button=False,
                                         brand_color=(70, 110, 160))
         self.server.gui.set_panel_label("armtol")

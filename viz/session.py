@@ -89,6 +89,7 @@ class Session:
         self._arm_nodes: list = []
         self._joint_handles: list = []
         self._quiet = 0  # > 0 while the session itself sets GUI values (their callbacks are skipped)
+        self.errors = 0  # handler exceptions caught (shown to the user as notifications)
         self._build_gui()
         self._build_static_scene()
         self._build_arm()
@@ -112,8 +113,10 @@ class Session:
                         return
                     fn(event)
             except ValueError as exc:
+                self.errors += 1
                 self.notify(client, "Not applied", str(exc), color="red", auto_close_seconds=8)
             except Exception as exc:  # noqa: BLE001
+                self.errors += 1
                 log.error("handler failed in %s:\n%s", self.label, traceback.format_exc())
                 self.notify(client, "Something went wrong", f"{type(exc).__name__}: {exc}. The viewer "
                             "keeps running; the last valid state is shown.", color="red")
@@ -148,9 +151,11 @@ class Session:
             self._build_arm_tab()
         with tabs.add_tab("Tolerances"):
             self._build_tolerance_tab()
-        with tabs.add_tab("Path"):
+        self.tab_path = tabs.add_tab("Path")
+        with self.tab_path:
             self._build_path_tab()
-        with tabs.add_tab("DOE"):
+        self.tab_doe = tabs.add_tab("DOE")
+        with self.tab_doe:
             self._build_doe_tab()
         with tabs.add_tab("Export"):
             self._build_export_tab()
@@ -248,10 +253,9 @@ class Session:
         self.speed_input = g.add_number("speed [segments/s]", 0.5, min=0.05, max=10.0, step=0.05)
         self.path_ellipsoids = g.add_checkbox("ellipsoids along the path", initial_value=True)
         self.path_ellipsoids.on_update(self.guarded(lambda e: self._draw_path()))
-        import plotly.graph_objects as go
-
-        self.path_plot = g.add_plotly(go.Figure(), aspect=1.2, visible=False)
-        self.path_plot2 = g.add_plotly(go.Figure(), aspect=1.1, visible=False)
+        # plots are created on first use: the first plotly element makes viser send plotly.js (~1.7 MB
+        # compressed) to the browser, which would slow every page load
+        self.path_plot = self.path_plot2 = None
 
     def _build_doe_tab(self) -> None:
         g = self.gui
@@ -259,10 +263,7 @@ class Session:
         run = g.add_button("run at the current pose")
         run.on_click(self.guarded(self._on_doe))
         self.doe_md = g.add_markdown("Runs a 2^k design on the tolerances with `kin` and analyses it with `doe`.")
-        import plotly.graph_objects as go
-
-        self.doe_plot = g.add_plotly(go.Figure(), aspect=1.3, visible=False)
-        self.doe_plot2 = g.add_plotly(go.Figure(), aspect=1.3, visible=False)
+        self.doe_plot = self.doe_plot2 = None
 
     def _build_export_tab(self) -> None:
         g = self.gui
@@ -319,7 +320,7 @@ class Session:
             pos, wxyz, scl = inst
             return s.add_batched_meshes_simple(name, verts, faces, batched_wxyzs=wxyz, batched_positions=pos,
                                                batched_scales=scl, batched_colors=rgb, opacity=opacity,
-                                               lod="off", cast_shadow=opacity is None)
+                                               lod="off", cast_shadow=False, receive_shadow=False)
 
         self.nom_links = batched("/armtol/nominal/links", cv, cf, geometry.segment_instances(nom, self.r_link),
                                  NOMINAL_RGB)
@@ -631,8 +632,12 @@ class Session:
                                       line=dict(width=1)))
         fig2.update_layout(title="Path projections [mm] with error ellipses (seed Figs. 4–5)", height=320,
                            margin=dict(l=10, r=10, t=40, b=10), legend=dict(font=dict(size=9)))
-        self.path_plot.figure, self.path_plot2.figure = fig, fig2
-        self.path_plot.visible = self.path_plot2.visible = True
+        if self.path_plot is None:
+            with self.tab_path:
+                self.path_plot = self.gui.add_plotly(fig, aspect=1.2)
+                self.path_plot2 = self.gui.add_plotly(fig2, aspect=1.1)
+        else:
+            self.path_plot.figure, self.path_plot2.figure = fig, fig2
 
     def _on_scrub(self, event) -> None:
         if self.path is None:
@@ -712,8 +717,12 @@ class Session:
                 if self.closed:
                     return
                 self.doe_md.content = text
-                self.doe_plot.figure, self.doe_plot2.figure = fig1, fig2
-                self.doe_plot.visible = self.doe_plot2.visible = True
+                if self.doe_plot is None:
+                    with self.tab_doe:
+                        self.doe_plot = self.gui.add_plotly(fig1, aspect=1.3)
+                        self.doe_plot2 = self.gui.add_plotly(fig2, aspect=1.3)
+                else:
+                    self.doe_plot.figure, self.doe_plot2.figure = fig1, fig2
             if note is not None:
                 note.title, note.body, note.loading, note.with_close_button = "DOE done", study, False, True
                 note.color = "green"
