@@ -5,8 +5,10 @@ through :func:`chain`, which multiplies the link transforms of one robot table (
 per pose) for a batch of joint vectors. It is compiled by numba twice from the same source: a serial
 version for small batches (no thread start-up cost) and a parallel one over poses.
 
-Inputs are flat: ``params (Np, n, 4)`` and the cosines/sines of alpha ``(Np, n)`` with ``Np`` either
-1 (one table for every pose) or ``N``; joint values ``q (Nq, n)`` with ``Nq`` either 1 or ``N``.
+Inputs are flat: ``params (Np, n, 4)`` with ``Np`` either 1 (one table for every pose) or ``N``,
+the cosines/sines of the first table's alpha ``(1, n)`` (used when ``Np == 1``; a per-pose table
+has its alpha trigonometry done in the kernel), and joint values ``q (Nq, n)`` with ``Nq`` either
+1 or ``N``.
 """
 
 from __future__ import annotations
@@ -38,6 +40,8 @@ def _chain(params, ca, sa, q, revolute, modified, base, tool, n_out, out, frames
         s = b * BLOCK
         m = min(n_out, s + BLOCK) - s
         acc = np.empty((12, BLOCK))
+        cab = np.empty(BLOCK)
+        sab = np.empty(BLOCK)
         for k in range(m):
             for r in range(3):
                 for c in range(4):
@@ -48,6 +52,15 @@ def _chain(params, ca, sa, q, revolute, modified, base, tool, n_out, out, frames
                         out[s + k, 0, r, c] = base[r, c]
         for j in range(n):
             rev = revolute[j]
+            # alpha's cosine/sine for the block, in its own loop so the main one stays branch-free
+            if n_p > 1:  # a perturbed table per pose
+                for k in range(m):
+                    cab[k] = np.cos(params[s + k, j, 0])
+                    sab[k] = np.sin(params[s + k, j, 0])
+            else:
+                for k in range(m):
+                    cab[k] = ca[0, j]
+                    sab[k] = sa[0, j]
             for k in range(m):
                 i = s + k
                 ip = i if n_p > 1 else 0
@@ -59,8 +72,8 @@ def _chain(params, ca, sa, q, revolute, modified, base, tool, n_out, out, frames
                 else:
                     dd += q[iq, j]
                 aa = params[ip, j, 1]
-                c_a = ca[ip, j]
-                s_a = sa[ip, j]
+                c_a = cab[k]
+                s_a = sab[k]
                 ct = np.cos(th)
                 st = np.sin(th)
                 if modified:  # Rx(alpha) Tx(a) Rz(theta) Tz(d)

@@ -71,8 +71,8 @@ def _prepare(robot: DHRobot, q, delta):
 def _run(robot: DHRobot, qf: np.ndarray, pf: np.ndarray, n_out: int, frames: bool) -> np.ndarray:
     return _kernels.chain(
         pf,
-        np.cos(pf[..., 0]),
-        np.sin(pf[..., 0]),
+        np.cos(pf[:1, :, 0]),
+        np.sin(pf[:1, :, 0]),
         qf,
         robot.is_revolute,
         robot.modified,

@@ -349,10 +349,10 @@ class _Sampler:
         self.sobol = qmc.Sobol(d=m, scramble=True, rng=self.rng) if (sampler == "sobol" and m) else None
 
     def draw(self, k: int) -> np.ndarray:
-        out = np.zeros((k, self.n, 4))
+        """``(k, n, 4)`` deviations; parameters with a zero bound are exactly zero."""
         m = int(self.mask.sum())
         if not m or not k:
-            return out
+            return np.zeros((k, self.n, 4))
         if self.sobol is not None:
             u = self.sobol.random(k)
             if self.distribution == "uniform":
@@ -360,11 +360,18 @@ class _Sampler:
             else:
                 x = stats.norm.ppf(np.clip(u, 1e-12, 1 - 1e-12)) * self.sd
         elif self.distribution == "uniform":
-            x = self.rng.uniform(-1.0, 1.0, size=(k, m)) * self.lim
+            x = self.rng.random((k, m))  # in-place scaling: these arrays are large on the hot path
+            x *= 2.0
+            x -= 1.0
+            x *= self.lim
         else:
-            x = self.rng.standard_normal((k, m)) * self.sd
-        out[:, self.mask] = x
-        return out
+            x = self.rng.standard_normal((k, m))
+            x *= self.sd
+        if m == self.n * 4:
+            return x.reshape(k, self.n, 4)
+        out = np.zeros((k, self.n * 4))
+        out[:, np.flatnonzero(self.mask.ravel())] = x
+        return out.reshape(k, self.n, 4)
 
 
 def _check_count(name: str, value, minimum: int = 1) -> int:
