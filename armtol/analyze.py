@@ -9,7 +9,14 @@ import numpy as np
 
 import kin
 
-from .common import add_robot_args, add_tolerance_args, joint_values, progress_bar, robot_from_args, tolerances_from_args
+from .common import (
+    add_robot_args,
+    add_tolerance_args,
+    joint_values,
+    progress_bar,
+    robot_from_args,
+    tolerances_from_args,
+)
 
 METHODS = ("first-order", "exact", "monte-carlo", "all")
 
@@ -105,7 +112,7 @@ def format_table(report: dict) -> str:
         fo = res["first_order"]
         lines += ["", f"== {mode} ==", f"{'':32}{'x':>12}{'y':>12}{'z':>12}"]
 
-        def row(label, v, fmt="{:12.6f}"):
+        def row(label, v, fmt="{:12.6f}", lines=lines):
             lines.append(f"{label:<32}" + "".join(fmt.format(x) for x in v))
 
         row("first-order bound e_i [mm]", fo["e_axis_mm"])

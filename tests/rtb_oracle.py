@@ -12,7 +12,7 @@ with warnings.catch_warnings():
     from spatialmath import SE3
 
 
-def to_rtb(robot) -> "rtb.DHRobot":
+def to_rtb(robot) -> rtb.DHRobot:
     """The same robot built from roboticstoolbox's own link classes."""
     links = []
     for i in range(robot.n):
