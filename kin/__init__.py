@@ -51,3 +51,29 @@ __all__ = [
     "sample_deviations",
     "worst_case",
 ]
+
+from .calibration import (  # noqa: E402
+    CalibrationResult,
+    Identifiability,
+    Measurements,
+    calibrate,
+    compensate,
+    identifiability,
+    load_measurements,
+    mirror_compensate,
+    select_poses,
+    simulate_measurements,
+)
+
+__all__ += [
+    "CalibrationResult",
+    "Identifiability",
+    "Measurements",
+    "calibrate",
+    "compensate",
+    "identifiability",
+    "load_measurements",
+    "mirror_compensate",
+    "select_poses",
+    "simulate_measurements",
+]

@@ -1,0 +1,205 @@
+"""``armtol calibrate``: simulate or load measurements, identify, validate on held-out poses,
+compensate, and write a report folder (headless: never imports the viewer)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+import kin
+from kin import calibration as C
+
+from .common import add_tolerance_args, robot_from_args, tolerances_from_args
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "calibrate",
+        help="identify DH deviations from measured poses and compensate them",
+        description="Identify the DH deviations of a robot from measured tool positions (or full poses) at known "
+        "joint values, report what the poses can identify, validate on held-out poses before/after, and "
+        "compare model-based compensation with the mirror method. Lengths in mm, angles in degrees.",
+    )
+    p.add_argument("--robot", default="puma560", help="preset or robot file (default puma560)")
+    p.add_argument("--convention", choices=("standard", "modified"), default=None)
+    p.add_argument("--tool-mm", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
+                   help="tool point offset in the last link frame, mm")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--simulate", action="store_true", help="simulate a real robot and its measurements (default)")
+    src.add_argument("--measurements", help="CSV: q1..qn [deg|mm], x_mm, y_mm, z_mm (+ rx_deg, ry_deg, rz_deg)")
+    p.add_argument("--poses", type=int, default=100, help="measured poses for identification (simulation)")
+    p.add_argument("--holdout", type=int, default=50, help="held-out validation poses (simulation), or for a "
+                   "file the number of its rows kept for validation (default 50, at most a third)")
+    p.add_argument("--full-pose", action="store_true", help="simulate full-pose measurements (default: positions)")
+    p.add_argument("--select-from", type=int, default=0,
+                   help="choose the --poses measurement poses from this many random candidates (observability)")
+    p.add_argument("--noise-mm", type=float, default=0.01, help="measurement noise, mm (1 sigma)")
+    p.add_argument("--noise-deg", type=float, default=0.001, help="orientation measurement noise, deg (1 sigma)")
+    add_tolerance_args(p)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="reports/calibration", help="report folder")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=run)
+
+
+def _random_poses(robot: kin.DHRobot, m: int, rng: np.random.Generator) -> np.ndarray:
+    if robot.qlim is not None:
+        lo, hi = robot.qlim[:, 0], robot.qlim[:, 1]
+        lo, hi = np.maximum(lo, -np.pi), np.minimum(hi, np.pi)
+        return rng.uniform(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo), (m, robot.n))
+    return rng.uniform(-np.pi, np.pi, (m, robot.n))
+
+
+def _stats(e: np.ndarray) -> dict:
+    n = np.linalg.norm(e, axis=-1) * 1e3
+    return {"rms_mm": float(np.sqrt(np.mean(n**2))), "mean_mm": float(n.mean()), "max_mm": float(n.max()),
+            "e_g_mm": float(np.sqrt((np.abs(e).max(axis=0) ** 2).sum()) * 1e3)}
+
+
+def run(args) -> int:
+    robot = robot_from_args(args)
+    rng = np.random.default_rng(args.seed)
+    pn, on = args.noise_mm * 1e-3, np.radians(args.noise_deg)
+    if pn <= 0 or on <= 0:
+        raise ValueError("--noise-mm and --noise-deg: expected positive standard deviations")
+    true_delta = None
+    if args.measurements:
+        data = kin.load_measurements(args.measurements, robot)
+        m = data.q.shape[0]
+        n_hold = min(args.holdout, m // 3)
+        order = rng.permutation(m)
+        train = C.Measurements(data.q[order[n_hold:]], data.measured[order[n_hold:]])
+        hold = C.Measurements(data.q[order[:n_hold]], data.measured[order[:n_hold]])
+    else:
+        if args.poses < 2 or args.holdout < 1:
+            raise ValueError("--poses: expected at least 2, --holdout at least 1")
+        tol = tolerances_from_args(args, robot)
+        if tol.is_zero():
+            tol = kin.Tolerances.from_mm_deg(a=0.5, d=0.5, alpha=0.05, theta=0.05)
+        if args.select_from:
+            cand = _random_poses(robot, max(args.select_from, args.poses), rng)
+            q_train = cand[C.select_poses(robot, cand, args.poses, args.full_pose, position_noise=pn,
+                                          orientation_noise=on)]
+        else:
+            q_train = _random_poses(robot, args.poses, rng)
+        train = C.simulate_measurements(robot, q_train, tol, pn, on, args.full_pose, rng)
+        true_delta = train.true_delta
+        hold = C.simulate_measurements(robot, _random_poses(robot, args.holdout, rng), tol, pn, on, False, rng,
+                                       true_delta=true_delta)
+    res = kin.calibrate(robot, train.q, train.measured, position_noise=pn, orientation_noise=on)
+    P_hold = hold.measured[:, :3, 3] if hold.full_pose else hold.measured
+    before = P_hold - kin.fkine(robot, hold.q)[:, :3, 3]
+    after = P_hold - kin.fkine(robot, hold.q, res.delta)[:, :3, 3]
+    summary = {
+        "robot": robot.name, "convention": robot.convention,
+        "data": "simulated" if true_delta is not None else str(args.measurements),
+        "full_pose": bool(train.full_pose), "poses": int(train.q.shape[0]), "holdout": int(hold.q.shape[0]),
+        "identified": int(res.identifiable.sum()), "of": int(res.identifiable.size),
+        "condition_number": res.identifiability.condition_number,
+        "observability": res.identifiability.indices,
+        "held_fixed": {k: [(p, c) for p, c in v] for k, v in res.identifiability.confounded.items()},
+        "holdout_before": _stats(before), "holdout_after": _stats(after),
+        "noise_rms_mm": float(pn * np.sqrt(3) * 1e3), "sigma": res.sigma,
+    }
+    if true_delta is not None:
+        # compensation on the true (simulated) robot, at the held-out targets
+        goal = kin.fkine(robot, hold.q)[:, :3, 3]
+        q_cmd = kin.compensate(robot, res.delta, hold.q, position_only=True)
+        comp = kin.fkine(robot, q_cmd, true_delta)[:, :3, 3] - goal
+
+        def measure(q):
+            return kin.fkine(robot, q, true_delta)[:, :3, 3] + rng.normal(0, pn, (q.shape[0], 3))
+
+        mirror = kin.mirror_compensate(robot, hold.q, measure, iterations=3)
+        summary["compensated_model_true_robot"] = _stats(comp)
+        summary["mirror_rms_mm_by_iteration"] = [float(np.sqrt(np.mean(e**2)) * 1e3) for e in mirror.errors]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    _write_report(out, robot, res, summary, before, after, true_delta)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(res.summary())
+        hb, ha = summary["holdout_before"], summary["holdout_after"]
+        print(f"held-out {summary['holdout']} poses [mm]: before rms {hb['rms_mm']:.4f} max {hb['max_mm']:.4f} "
+              f"e_g {hb['e_g_mm']:.4f} | after rms {ha['rms_mm']:.4f} max {ha['max_mm']:.4f} e_g {ha['e_g_mm']:.4f} "
+              f"| noise rms {summary['noise_rms_mm']:.4f}")
+        if "compensated_model_true_robot" in summary:
+            c = summary["compensated_model_true_robot"]
+            print(f"model-based compensation on the true robot: rms {c['rms_mm']:.4f} mm, max {c['max_mm']:.4f} mm; "
+                  "mirror method rms by iteration [mm]: "
+                  + ", ".join(f"{v:.4f}" for v in summary["mirror_rms_mm_by_iteration"]))
+        print(f"report: {out / 'report.md'}")
+    return 0
+
+
+def _write_report(out: Path, robot, res, summary, before, after, true_delta) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    names = C.parameter_names(robot)
+    unit = np.array([1.0 if k in ("alpha", "theta") else 1e3 for k in kin.PARAM_NAMES] * robot.n)
+    to_disp = np.where(unit == 1.0, 180 / np.pi, 1e3)
+    est = res.delta.ravel() * to_disp
+    se = res.std_errors.ravel() * to_disp
+    rows = ["| parameter | unit | identified | ± SE |" + (" true |" if true_delta is not None else ""),
+            "|---|---|---:|---:|" + ("---:|" if true_delta is not None else "")]
+    with (out / "identified.csv").open("w", encoding="utf-8") as fh:
+        fh.write("parameter,unit,identified,std_error,identifiable" + (",true" if true_delta is not None else "") + "\n")
+        for i, nm in enumerate(names):
+            u = "deg" if unit[i] == 1.0 else "mm"
+            t = f",{true_delta.ravel()[i] * to_disp[i]:.6g}" if true_delta is not None else ""
+            fh.write(f"{nm},{u},{est[i]:.6g},{se[i]:.3g},{bool(res.identifiable.ravel()[i])}{t}\n")
+            fixed = "held fixed" if not res.identifiable.ravel()[i] else f"{se[i]:.3g}"
+            tt = f" {true_delta.ravel()[i] * to_disp[i]:+.5f} |" if true_delta is not None else ""
+            rows.append(f"| {nm} | {u} | {est[i]:+.5f} | {fixed} |{tt}")
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    nb, na = np.linalg.norm(before, axis=1) * 1e3, np.linalg.norm(after, axis=1) * 1e3
+    bins = np.logspace(np.log10(max(min(na.min(), nb.min()), 1e-5)), np.log10(max(nb.max(), na.max())), 30)
+    axes[0].hist(nb, bins=bins, alpha=0.7, label="nominal model")
+    axes[0].hist(na, bins=bins, alpha=0.7, label="calibrated model")
+    axes[0].axvline(summary["noise_rms_mm"], color="k", ls=":", label="noise rms")
+    axes[0].set_xscale("log")
+    axes[0].set_xlabel("held-out position error [mm]")
+    axes[0].set_ylabel("poses")
+    axes[0].legend(fontsize=8)
+    axes[0].set_title("Before / after calibration (held-out poses)", fontsize=10)
+    x = np.arange(len(names))
+    axes[1].errorbar(x, est, yerr=np.nan_to_num(se), fmt="o", ms=3, label="identified ± SE")
+    if true_delta is not None:
+        axes[1].plot(x, true_delta.ravel() * to_disp, "x", color="C3", label="true (simulated)")
+    axes[1].set_xticks(x, names, rotation=90, fontsize=7)
+    axes[1].set_ylabel("deviation [mm or deg]")
+    axes[1].axhline(0, color="0.7", lw=0.8)
+    axes[1].legend(fontsize=8)
+    axes[1].set_title("Identified deviations", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / "before_after.png", dpi=110)
+    plt.close(fig)
+    hb, ha = summary["holdout_before"], summary["holdout_after"]
+    md = [
+        "# Calibration report", "", "## Conclusion", "",
+        f"On {summary['holdout']} held-out poses the position error goes from {hb['rms_mm']:.4f} mm rms "
+        f"(max {hb['max_mm']:.4f}) with the nominal model to {ha['rms_mm']:.4f} mm rms (max {ha['max_mm']:.4f}) "
+        f"with the identified one; the measurement noise alone is {summary['noise_rms_mm']:.4f} mm rms. "
+        f"{summary['identified']} of {summary['of']} DH parameters were identifiable from "
+        f"{summary['poses']} {'full poses' if summary['full_pose'] else 'positions'}.", "",
+        "## Identifiability", "", "```", res.identifiability.report(), "```", "",
+        "## Held-out validation [mm]", "", "| | rms | mean (AP_P, one visit each) | max | e_g (eq. 11) |",
+        "|---|---:|---:|---:|---:|",
+        f"| nominal | {hb['rms_mm']:.4f} | {hb['mean_mm']:.4f} | {hb['max_mm']:.4f} | {hb['e_g_mm']:.4f} |",
+        f"| calibrated | {ha['rms_mm']:.4f} | {ha['mean_mm']:.4f} | {ha['max_mm']:.4f} | {ha['e_g_mm']:.4f} |",
+    ]
+    if "compensated_model_true_robot" in summary:
+        c = summary["compensated_model_true_robot"]
+        md += ["", "## Compensation (on the simulated true robot, held-out targets)", "",
+               f"- model-based (identified robot, inverse kinematics): rms {c['rms_mm']:.4f} mm, max {c['max_mm']:.4f} mm",
+               "- mirror method, rms by iteration [mm]: "
+               + ", ".join(f"{v:.4f}" for v in summary["mirror_rms_mm_by_iteration"])]
+    md += ["", "## Identified deviations", ""] + rows + ["", "![before and after](before_after.png)", ""]
+    (out / "report.md").write_text("\n".join(md), encoding="utf-8")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")

@@ -1,0 +1,568 @@
+"""Geometric calibration and compensation: identify DH deviations from measurements and undo them.
+
+The seed's title promises compensation; its survey names the two ways, both built here:
+
+1. **Model-based**: identify the "true" table from measured tool positions (a laser tracker) or
+   full poses at known joint angles (:func:`calibrate`, Levenberg–Marquardt with the analytic
+   :func:`kin.param_jacobian`), then command the joints that make the *identified* robot reach the
+   nominal targets (:func:`compensate`, numerical inverse kinematics).
+2. **Mirror (trajectory) correction**: re-aim each target by the error measured between commanded
+   and reached positions, and iterate (:func:`mirror_compensate`); it needs no model of the errors.
+
+Identifiability is decided, not assumed: the weighted identification Jacobian stacked over the
+poses is column-scaled and factorised with column-pivoted QR; parameters beyond its numerical rank
+(redundant pairs such as the d offsets along the PUMA's parallel axes 2–3, or parameters that
+position-only data cannot see) are reported with the parameters they are confounded with and are
+held fixed at zero, not fitted to noise.
+
+Units: SI (m, rad). Residuals are whitened by the measurement noise (``position_noise`` in m,
+``orientation_noise`` in rad), so the fit is maximum likelihood for Gaussian noise and the reported
+standard errors come from the residual covariance.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy import linalg, optimize
+
+from .kinematics import fkine, jacobian, param_jacobian, pose_error
+from .robot import PARAM_NAMES, DHRobot
+from .tolerances import Tolerances
+
+# -- measurements ------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Measurements:
+    """Measured tool positions ``(m, 3)`` or poses ``(m, 4, 4)`` (world frame, m) at joint values ``q (m, n)``.
+
+    ``true_delta`` is set for simulated data (the deviations that produced it).
+    """
+
+    q: np.ndarray
+    measured: np.ndarray
+    true_delta: np.ndarray | None = None
+
+    @property
+    def full_pose(self) -> bool:
+        return self.measured.ndim == 3
+
+    def split(self, n_train: int) -> tuple[Measurements, Measurements]:
+        """The first ``n_train`` poses and the rest (for held-out validation)."""
+        a = Measurements(self.q[:n_train], self.measured[:n_train], self.true_delta)
+        b = Measurements(self.q[n_train:], self.measured[n_train:], self.true_delta)
+        return a, b
+
+
+def _check_measurements(robot: DHRobot, q, measured) -> tuple[np.ndarray, np.ndarray]:
+    q = robot.check_q(q)
+    if q.ndim != 2:
+        raise ValueError(f"q: expected shape (m, {robot.n}) (one row per measured pose), got {q.shape}")
+    try:
+        M = np.asarray(measured, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"measured: expected numbers, got {measured!r}") from exc
+    if M.shape not in ((q.shape[0], 3), (q.shape[0], 4, 4)):
+        raise ValueError(f"measured: expected ({q.shape[0]}, 3) positions or ({q.shape[0]}, 4, 4) poses "
+                         f"to match q {q.shape}, got {M.shape}")
+    bad = ~np.isfinite(M.reshape(M.shape[0], -1)).all(axis=1)
+    if bad.any():
+        raise ValueError(f"measured: rows {np.flatnonzero(bad)[:10].tolist()} contain NaN or inf; drop them first")
+    P = M if M.ndim == 2 else M[:, :3, 3]
+    nominal = fkine(robot, q)[:, :3, 3]
+    scale = max(float(np.abs(robot.a).sum() + np.abs(robot.d).sum() + np.linalg.norm(robot.tool[:3, 3])), 0.05)
+    typical = float(np.median(np.linalg.norm(P - nominal, axis=-1)))
+    if typical > 100 * scale:
+        raise ValueError(f"measured: positions are {typical:.3g} m from the model on median, about 1000x the "
+                         "robot's size: were millimetres given as metres? (measured must be in metres)")
+    if typical > 0.1 * scale:
+        raise ValueError(f"measured: positions are {typical * 1e3:.1f} mm from the model on median; that is "
+                         "not a small deviation: check the robot file, the joint values and the frame")
+    return q, M
+
+
+def simulate_measurements(
+    robot: DHRobot,
+    q,
+    tol: Tolerances,
+    position_noise: float = 1e-5,
+    orientation_noise: float = 1e-5,
+    full_pose: bool = False,
+    seed: int | np.random.Generator | None = 0,
+    true_delta=None,
+) -> Measurements:
+    """Measurements of a simulated real robot: nominal + unknown deviations drawn within ``tol``
+    (uniform), plus Gaussian measurement noise (m, rad). Give ``true_delta`` to choose the robot."""
+    from .propagation import sample_deviations
+
+    q = robot.check_q(q)
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    delta = sample_deviations(robot, tol, 1, "uniform", rng)[0] if true_delta is None else np.asarray(true_delta)
+    T = fkine(robot, q, delta)
+    if full_pose:
+        from scipy.spatial.transform import Rotation
+
+        noisy = T.copy()
+        noisy[..., :3, 3] += rng.normal(0.0, position_noise, T.shape[:-2] + (3,))
+        w = rng.normal(0.0, orientation_noise, T.shape[:-2] + (3,))
+        noisy[..., :3, :3] = Rotation.from_rotvec(w.reshape(-1, 3)).as_matrix().reshape(w.shape + (3,)) @ T[..., :3, :3]
+        return Measurements(q, noisy, delta)
+    return Measurements(q, T[..., :3, 3] + rng.normal(0.0, position_noise, T.shape[:-2] + (3,)), delta)
+
+
+def load_measurements(path: str | Path, robot: DHRobot) -> Measurements:
+    """Read a measurement CSV.
+
+    Columns (header required, any order): ``q1 .. qn`` joint values in degrees (revolute) or mm
+    (prismatic); ``x_mm, y_mm, z_mm`` the measured tool position in the world frame; optionally
+    ``rx_deg, ry_deg, rz_deg``, the measured tool orientation as a rotation vector in degrees
+    (world frame), which makes it full-pose data.
+    """
+    path = Path(path)
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            rows = list(csv.DictReader(fh))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: cannot read measurements ({exc})") from exc
+    if not rows:
+        raise ValueError(f"{path}: no measurement rows")
+    need = [f"q{i + 1}" for i in range(robot.n)] + ["x_mm", "y_mm", "z_mm"]
+    missing = [c for c in need if c not in rows[0]]
+    if missing:
+        raise ValueError(f"{path}: missing column(s) {missing}; expected {need} (+ rx_deg, ry_deg, rz_deg)")
+    has_rot = all(c in rows[0] for c in ("rx_deg", "ry_deg", "rz_deg"))
+
+    def num(row, c, i):
+        try:
+            return float(row[c])
+        except (TypeError, ValueError):
+            raise ValueError(f"{path}: row {i + 2}, column {c}: not a number: {row[c]!r}") from None
+
+    raw_q = np.array([[num(r, f"q{j + 1}", i) for j in range(robot.n)] for i, r in enumerate(rows)])
+    q = np.where(robot.is_revolute, np.radians(raw_q), raw_q * 1e-3)
+    P = np.array([[num(r, c, i) for c in ("x_mm", "y_mm", "z_mm")] for i, r in enumerate(rows)]) * 1e-3
+    if not has_rot:
+        return Measurements(q, P)
+    from scipy.spatial.transform import Rotation
+
+    W = np.radians([[num(r, c, i) for c in ("rx_deg", "ry_deg", "rz_deg")] for i, r in enumerate(rows)])
+    T = np.tile(np.eye(4), (len(rows), 1, 1))
+    T[:, :3, :3] = Rotation.from_rotvec(W).as_matrix()
+    T[:, :3, 3] = P
+    return Measurements(q, T)
+
+
+def save_measurements(path: str | Path, robot: DHRobot, data: Measurements) -> Path:
+    """Write measurements in the CSV format of :func:`load_measurements`."""
+    path = Path(path)
+    qd = np.where(robot.is_revolute, np.degrees(data.q), data.q * 1e3)
+    P = (data.measured[:, :3, 3] if data.full_pose else data.measured) * 1e3
+    head = [f"q{i + 1}" for i in range(robot.n)] + ["x_mm", "y_mm", "z_mm"]
+    if data.full_pose:
+        from scipy.spatial.transform import Rotation
+
+        W = np.degrees(Rotation.from_matrix(data.measured[:, :3, :3]).as_rotvec())
+        head += ["rx_deg", "ry_deg", "rz_deg"]
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(head)
+        for i in range(data.q.shape[0]):
+            row = list(qd[i]) + list(P[i]) + (list(W[i]) if data.full_pose else [])
+            w.writerow([f"{v:.12g}" for v in row])
+    return path
+
+
+# -- identification ----------------------------------------------------------------------------------
+
+
+def parameter_names(robot: DHRobot) -> list[str]:
+    """``alpha1, a1, theta1, d1, alpha2, ...`` in the order of ``delta.ravel()``.
+
+    For modified DH, ``alpha{i}`` and ``a{i}`` are row i's alpha_{i-1} and a_{i-1}.
+    """
+    return [f"{k}{i + 1}" for i in range(robot.n) for k in PARAM_NAMES]
+
+
+def identification_jacobian(robot: DHRobot, q, full_pose: bool, delta=None,
+                            position_noise: float = 1e-5, orientation_noise: float = 1e-5) -> np.ndarray:
+    """Whitened ``(m·k, 4n)`` derivative of the measured quantities w.r.t. the DH deviations.
+
+    k = 3 rows per pose for positions, 6 for full poses (position / ``position_noise``, rotation /
+    ``orientation_noise``).
+    """
+    G = param_jacobian(robot, q, delta)  # (m, 6, n, 4)
+    G = G.reshape(G.shape[0], 6, -1)
+    if not full_pose:
+        return (G[:, :3] / position_noise).reshape(-1, G.shape[-1])
+    w = np.array([1 / position_noise] * 3 + [1 / orientation_noise] * 3)
+    return (G * w[:, None]).reshape(-1, G.shape[-1])
+
+
+@dataclasses.dataclass(frozen=True)
+class Identifiability:
+    """Which parameters a pose set can identify.
+
+    Attributes:
+        identifiable: ``(n, 4)`` bool.
+        rank: numerical rank of the column-scaled identification Jacobian.
+        singular_values: of the column-scaled Jacobian restricted to the identifiable columns.
+        condition_number: σ_max / σ_min of that matrix.
+        observability: ``O1 = (σ_1···σ_L)^{1/L} / √m`` (Borm & Menq 1991), with ``O2 = σ_L/σ_1``,
+            ``O3 = σ_L``, ``O4 = σ_L²/σ_1`` (Nahvi & Hollerbach 1996) in :attr:`indices`.
+        confounded: for each parameter held fixed, the identifiable parameters it is confounded
+            with and the coefficients: its effect equals ``Σ c_j · (effect of j)``.
+    """
+
+    identifiable: np.ndarray
+    rank: int
+    singular_values: np.ndarray
+    condition_number: float
+    observability: float
+    indices: dict
+    confounded: dict
+    names: list
+
+    def report(self) -> str:
+        n_par = self.identifiable.size
+        lines = [f"identifiable: {self.rank} of {n_par} DH parameters; condition number "
+                 f"{self.condition_number:.3g}; observability O1 = {self.observability:.4g}"]
+        for name, partners in self.confounded.items():
+            if partners:
+                what = " + ".join(f"{c:+.3g}·{p}" for p, c in partners)
+                lines.append(f"  held fixed: {name}  (its effect = {what})")
+            else:
+                lines.append(f"  held fixed: {name}  (no effect on these measurements)")
+        return "\n".join(lines)
+
+
+def identifiability(robot: DHRobot, q, full_pose: bool = False, delta=None, rtol: float = 1e-6,
+                    position_noise: float = 1e-5, orientation_noise: float = 1e-5) -> Identifiability:
+    """Rank analysis of the identification Jacobian of a pose set (see the module docstring)."""
+    q = robot.check_q(q)
+    J = identification_jacobian(robot, np.atleast_2d(q), full_pose, delta, position_noise, orientation_noise)
+    m = np.atleast_2d(q).shape[0]
+    norms = np.linalg.norm(J, axis=0)
+    alive = norms > rtol * norms.max()
+    Js = np.zeros_like(J)
+    Js[:, alive] = J[:, alive] / norms[alive]
+    _, R, piv = linalg.qr(Js, mode="economic", pivoting=True)
+    diag = np.abs(np.diag(R))
+    rank = int((diag > rtol * max(diag[0], 1e-300)).sum())
+    keep = np.sort(piv[:rank])
+    drop = np.sort(piv[rank:])
+    ident = np.zeros(J.shape[1], dtype=bool)
+    ident[keep] = True
+    names = parameter_names(robot)
+    confounded = {}
+    for j in drop:
+        if not alive[j]:
+            confounded[names[j]] = []
+            continue
+        c, *_ = np.linalg.lstsq(J[:, keep], J[:, j], rcond=None)
+        big = np.flatnonzero(np.abs(c) * norms[keep] > 1e-3 * norms[j])
+        order = big[np.argsort(-np.abs(c[big] * norms[keep][big]))]
+        confounded[names[j]] = [(names[keep[i]], float(c[i])) for i in order[:6]]
+    s = np.linalg.svd(Js[:, keep], compute_uv=False)
+    L = s.size
+    o1 = float(np.exp(np.mean(np.log(s))) / math.sqrt(m)) if L else 0.0
+    indices = {"O1": o1, "O2": float(s[-1] / s[0]) if L else 0.0, "O3": float(s[-1]) if L else 0.0,
+               "O4": float(s[-1] ** 2 / s[0]) if L else 0.0}
+    return Identifiability(
+        identifiable=ident.reshape(robot.n, 4), rank=rank, singular_values=s,
+        condition_number=float(s[0] / s[-1]) if L else math.inf, observability=o1, indices=indices,
+        confounded=confounded, names=names,
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class CalibrationResult:
+    """The outcome of :func:`calibrate`.
+
+    Attributes:
+        delta: ``(n, 4)`` identified deviations (alpha, a, theta, d), SI; zero where held fixed.
+        identifiable: ``(n, 4)`` bool: which were estimated.
+        std_errors: ``(n, 4)`` standard errors from the residual covariance (NaN where fixed).
+        identifiability: the :class:`Identifiability` of the pose set.
+        residual_before, residual_after: ``(m,)`` position residual norms at the nominal and the
+            identified table (m).
+        rotation_before, rotation_after: ``(m,)`` rotation residual norms (rad), full-pose data only.
+        sigma: √(RSS/ν) of the whitened residuals: ≈ 1 when the noise levels given were right.
+        success, message, nfev: from scipy.optimize.least_squares.
+    """
+
+    delta: np.ndarray
+    identifiable: np.ndarray
+    std_errors: np.ndarray
+    identifiability: Identifiability
+    residual_before: np.ndarray
+    residual_after: np.ndarray
+    rotation_before: np.ndarray | None
+    rotation_after: np.ndarray | None
+    sigma: float
+    success: bool
+    message: str
+    nfev: int
+
+    def robot(self, nominal: DHRobot) -> DHRobot:
+        """The identified robot: the nominal table plus :attr:`delta`."""
+        return nominal.perturbed(self.delta)
+
+    def summary(self, names: list[str] | None = None) -> str:
+        rb, ra = self.residual_before * 1e3, self.residual_after * 1e3
+        lines = [
+            f"calibration: {rb.size} poses, {int(self.identifiable.sum())} parameters identified "
+            f"({'converged' if self.success else 'NOT converged'}: {self.message}); sigma = {self.sigma:.3g}",
+            f"position residual [mm]  before: rms {np.sqrt(np.mean(rb**2)):.4f}, max {rb.max():.4f}   "
+            f"after: rms {np.sqrt(np.mean(ra**2)):.4f}, max {ra.max():.4f}",
+            self.identifiability.report(),
+        ]
+        return "\n".join(lines)
+
+
+def _residuals(robot, q, M, full_pose, delta, wp, wo):
+    T = fkine(robot, q, delta)
+    if not full_pose:
+        return ((M - T[:, :3, 3]) * wp).ravel()
+    e = pose_error(M, T)
+    return np.concatenate([e[:, :3] * wp, e[:, 3:] * wo], axis=1).ravel()
+
+
+def calibrate(
+    robot: DHRobot,
+    q,
+    measured,
+    position_noise: float = 1e-5,
+    orientation_noise: float = 1e-5,
+    fixed=None,
+    rtol: float = 1e-6,
+    method: str = "lm",
+) -> CalibrationResult:
+    """Identify the DH deviations that best explain ``measured`` at joint values ``q``.
+
+    Args:
+        robot: the nominal robot.
+        q: ``(m, n)`` joint values of the measured poses (rad / m).
+        measured: ``(m, 3)`` tool positions (m) or ``(m, 4, 4)`` tool poses, world frame.
+        position_noise, orientation_noise: measurement standard deviations (m, rad); they weight
+            position against orientation and scale the standard errors.
+        fixed: optional ``(n, 4)`` bool of parameters to hold at zero in addition to those the rank
+            analysis finds unidentifiable.
+        rtol: relative singular-value threshold of the rank analysis.
+        method: ``"lm"`` (Levenberg–Marquardt) or ``"trf"`` (trust region), scipy's least_squares.
+    """
+    if not (position_noise > 0 and orientation_noise > 0):
+        raise ValueError("position_noise and orientation_noise: expected positive standard deviations (m, rad)")
+    if method not in ("lm", "trf"):
+        raise ValueError(f"method: expected 'lm' or 'trf', got {method!r}")
+    q, M = _check_measurements(robot, q, measured)
+    full = M.ndim == 3
+    k = 6 if full else 3
+    n_par = 4 * robot.n
+    if q.shape[0] * k < 2:
+        raise ValueError("q: too few poses")
+    ident = identifiability(robot, q, full, None, rtol, position_noise, orientation_noise)
+    free = ident.identifiable.ravel().copy()
+    if fixed is not None:
+        fx = np.asarray(fixed, dtype=bool)
+        if fx.shape != (robot.n, 4):
+            raise ValueError(f"fixed: expected an ({robot.n}, 4) bool array, got {fx.shape}")
+        free &= ~fx.ravel()
+    p = int(free.sum())
+    if q.shape[0] * k <= p:
+        raise ValueError(f"q: {q.shape[0]} poses give {q.shape[0] * k} equations for {p} identifiable "
+                         "parameters; measure more poses")
+    wp, wo = 1.0 / position_noise, 1.0 / orientation_noise
+
+    def to_delta(x):
+        d = np.zeros(n_par)
+        d[free] = x
+        return d.reshape(robot.n, 4)
+
+    def fun(x):
+        return _residuals(robot, q, M, full, to_delta(x), wp, wo)
+
+    def jac(x):
+        return -identification_jacobian(robot, q, full, to_delta(x), position_noise, orientation_noise)[:, free]
+
+    r0 = fun(np.zeros(p))
+    res = optimize.least_squares(fun, np.zeros(p), jac=jac, method=method, x_scale="jac", xtol=1e-15,
+                                 ftol=1e-15, gtol=1e-15, max_nfev=200)
+    delta = to_delta(res.x)
+    dof = r0.size - p
+    rss = float(res.fun @ res.fun)
+    sigma = math.sqrt(rss / dof)
+    J = jac(res.x)
+    try:
+        cov = sigma**2 * np.linalg.inv(J.T @ J)
+        se_free = np.sqrt(np.clip(np.diag(cov), 0, None))
+    except np.linalg.LinAlgError:
+        se_free = np.full(p, np.nan)
+    se = np.full(n_par, np.nan)
+    se[free] = se_free
+
+    def norms(r):
+        r = r.reshape(q.shape[0], k)
+        pos = np.linalg.norm(r[:, :3], axis=1) / wp
+        rot = np.linalg.norm(r[:, 3:], axis=1) / wo if full else None
+        return pos, rot
+
+    pb, ob = norms(r0)
+    pa, oa = norms(res.fun)
+    return CalibrationResult(
+        delta=delta, identifiable=free.reshape(robot.n, 4), std_errors=se.reshape(robot.n, 4),
+        identifiability=ident, residual_before=pb, residual_after=pa, rotation_before=ob, rotation_after=oa,
+        sigma=sigma, success=bool(res.success), message=str(res.message), nfev=int(res.nfev),
+    )
+
+
+def expected_estimate(ident: Identifiability, robot: DHRobot, q, true_delta, full_pose: bool,
+                      position_noise: float = 1e-5, orientation_noise: float = 1e-5) -> np.ndarray:
+    """What a (noise-free, first-order) calibration should return for ``true_delta``: the
+    identifiable parameters absorb the effect of the fixed ones they are confounded with."""
+    J = identification_jacobian(robot, q, full_pose, None, position_noise, orientation_noise)
+    keep = ident.identifiable.ravel()
+    t = np.asarray(true_delta).ravel()
+    c, *_ = np.linalg.lstsq(J[:, keep], J @ t, rcond=None)
+    out = np.zeros_like(t)
+    out[keep] = c
+    return out.reshape(robot.n, 4)
+
+
+# -- pose selection ----------------------------------------------------------------------------------
+
+
+def select_poses(robot: DHRobot, candidates, k: int, full_pose: bool = False, exchange_passes: int = 2,
+                 position_noise: float = 1e-5, orientation_noise: float = 1e-5) -> np.ndarray:
+    """Indices of ``k`` candidate poses that maximise the observability of the identifiable parameters.
+
+    D-optimal greedy selection (maximising log det JᵀJ, which maximises O1) followed by exchange
+    passes that swap a chosen pose for a better candidate while that improves the criterion.
+    """
+    C = robot.check_q(candidates)
+    if C.ndim != 2 or C.shape[0] < k:
+        raise ValueError(f"candidates: need at least k = {k} poses, got {C.shape}")
+    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+        raise ValueError(f"k: expected a positive integer, got {k!r}")
+    ident = identifiability(robot, C, full_pose, None, 1e-6, position_noise, orientation_noise)
+    keep = ident.identifiable.ravel()
+    rows = 6 if full_pose else 3
+    J = identification_jacobian(robot, C, full_pose, None, position_noise, orientation_noise)[:, keep]
+    J = J / np.linalg.norm(J, axis=0)
+    J = J.reshape(C.shape[0], rows, -1)
+    p = J.shape[-1]
+    eps = 1e-9 * np.trace(np.einsum("mri,mrj->ij", J, J)) / p
+
+    def logdet(idx):
+        A = np.einsum("mri,mrj->ij", J[idx], J[idx]) + eps * np.eye(p)
+        return np.linalg.slogdet(A)[1]
+
+    chosen: list[int] = []
+    A = eps * np.eye(p)
+    for _ in range(k):
+        Ainv = np.linalg.inv(A)
+        S = np.einsum("mri,ij,msj->mrs", J, Ainv, J)
+        gain = np.linalg.slogdet(np.eye(rows) + S)[1]
+        gain[chosen] = -np.inf
+        best = int(np.argmax(gain))
+        chosen.append(best)
+        A = A + J[best].T @ J[best]
+    current = logdet(chosen)
+    for _ in range(exchange_passes):
+        improved = False
+        for pos in range(k):
+            for cand in np.argsort(-np.linalg.norm(J.reshape(C.shape[0], -1), axis=1))[: 4 * k]:
+                if cand in chosen:
+                    continue
+                trial = chosen.copy()
+                trial[pos] = int(cand)
+                v = logdet(trial)
+                if v > current + 1e-12:
+                    chosen, current, improved = trial, v, True
+        if not improved:
+            break
+    return np.array(chosen)
+
+
+# -- compensation ------------------------------------------------------------------------------------
+
+
+def inverse_kinematics(robot: DHRobot, T_target, q0, delta=None, position_only: bool = False,
+                       tol: float = 1e-12, max_iter: int = 100, damping: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+    """Damped Newton iterations on the joints, batched over targets: ``fkine(robot, q, delta) → T_target``.
+
+    Returns ``(q, error)`` with the final pose error norm per target (m for position-only, else
+    the 6-vector norm with rotation in rad). Starting near the solution (``q0``) keeps it on the
+    same configuration branch.
+    """
+    q = np.array(robot.check_q(q0), dtype=float)
+    T_target = np.asarray(T_target, dtype=float)
+    rows = 3 if position_only else 6
+    err = np.full(q.shape[:-1], np.inf)
+    for _ in range(max_iter):
+        T = fkine(robot, q, delta)
+        if position_only:
+            P = T_target if T_target.shape[-1] == 3 and T_target.ndim == q.ndim else T_target[..., :3, 3]
+            e = P - T[..., :3, 3]
+        else:
+            e = pose_error(T_target, T)
+        err = np.linalg.norm(e, axis=-1)
+        if np.all(err < tol):
+            break
+        J = jacobian(robot, q, delta)[..., :rows, :]
+        JJt = J @ np.swapaxes(J, -1, -2) + damping * np.eye(rows)
+        dq = np.swapaxes(J, -1, -2) @ np.linalg.solve(JJt, e[..., None])
+        q = q + dq[..., 0]
+    return q, err
+
+
+def compensate(robot: DHRobot, delta, q_target, position_only: bool = False, tol: float = 1e-12,
+               max_iter: int = 100) -> np.ndarray:
+    """Joint commands that make the identified robot (``robot`` + ``delta``) reach the nominal targets.
+
+    ``fkine(robot, q_cmd, delta=delta) ≈ fkine(robot, q_target)`` (full pose, or the tool position
+    only with ``position_only``); batched over ``q_target (..., n)``.
+    """
+    q_target = robot.check_q(q_target)
+    targets = fkine(robot, q_target)
+    q_cmd, err = inverse_kinematics(robot, targets, q_target, delta, position_only, tol, max_iter)
+    bad = err > max(1e3 * tol, 1e-9)
+    if np.any(bad):
+        raise ValueError(f"compensate: {int(bad.sum())} target(s) not reached (largest error {err.max():.3g}); "
+                         "they may lie at a singularity or outside the identified robot's reach")
+    return q_cmd
+
+
+@dataclasses.dataclass(frozen=True)
+class MirrorResult:
+    """Mirror (trajectory) correction: commands and the measured error after each iteration (m)."""
+
+    q_cmd: np.ndarray
+    errors: list
+
+
+def mirror_compensate(robot: DHRobot, q_target, measure, iterations: int = 3) -> MirrorResult:
+    """Re-aim each target by the measured error and repeat: ``p_aim ← p_aim + (p_target − p_measured)``.
+
+    ``measure(q) -> (m, 3)`` returns the positions the real robot reaches (a tracker, or a
+    simulation); the nominal model is only used to turn aim points into joint commands.
+    """
+    q_target = robot.check_q(q_target)
+    T_target = fkine(robot, q_target)
+    P_target = T_target[..., :3, 3]
+    aim = T_target.copy()
+    q_cmd = q_target.copy()
+    errors = []
+    for _ in range(iterations + 1):
+        P = np.asarray(measure(q_cmd), dtype=float)
+        e = P_target - P
+        errors.append(np.linalg.norm(e, axis=-1))
+        if len(errors) > iterations:
+            break
+        aim[..., :3, 3] += e
+        q_cmd, _ = inverse_kinematics(robot, aim, q_cmd, None, position_only=True)
+    return MirrorResult(q_cmd, errors)
