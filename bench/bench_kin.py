@@ -5,7 +5,7 @@ Run:  .venv/bin/python -m bench.bench_kin            (add --quick for a short ru
 Prints poses/s for each, measured in the same run, and the ratios the project targets:
 fkine on 10^6 PUMA poses >= 100x roboticstoolbox and >= 0.5x the compiled loop; param_jacobian
 >= 200 000 poses/s; Monte Carlo with 10^6 perturbed poses <= 2 s; 10^7 Monte Carlo samples within
-2 GB peak memory (measured in a child process).
+2 GB peak memory (measured in a child process); a calibration from 100 poses < 1 s.
 """
 
 from __future__ import annotations
@@ -152,6 +152,18 @@ def main(argv=None) -> int:
     kin.monte_carlo(robot, q0, tol, n_samples=1000)
     t_mc = best_of(lambda: kin.monte_carlo(robot, q0, tol, n_samples=n_mc, seed=1), max(1, repeat - 2))
 
+    # calibration of a 6-joint arm from 100 measured positions (target < 1 s)
+    from kin import calibration as C
+
+    tool = np.eye(4)
+    tool[2, 3] = 0.1
+    arm = robot.replace(tool=tool)
+    q_cal = rng.uniform(arm.qlim[:, 0], arm.qlim[:, 1], (100, 6))
+    data = C.simulate_measurements(arm, q_cal, kin.Tolerances.from_mm_deg(a=0.5, d=0.5, alpha=0.05, theta=0.05),
+                                   seed=2)
+    kin.calibrate(arm, data.q, data.measured)
+    t_cal = best_of(lambda: kin.calibrate(arm, data.q, data.measured), repeat)
+
     n_mem = 10_000_000 if not args.quick else 2_000_000
     child = subprocess.run(
         [sys.executable, "-m", "bench.bench_kin", "--mc-memory-child", str(n_mem)],
@@ -170,10 +182,11 @@ def main(argv=None) -> int:
     print(f"param_jacobian                {rows['armtol kin.param_jacobian']:10,.0f} poses/s (target >= 200,000)")
     print(f"monte_carlo {n_mc:,} samples  {t_mc:10.3f} s   (target <= 2 s for 10^6)")
     print(f"monte_carlo {n_mem:,} samples {mem['seconds']:9.2f} s, peak {mem['peak_mb']:.0f} MB (target <= 2048 MB for 10^7)")
+    print(f"calibrate, 100 positions      {t_cal:10.3f} s   (target < 1 s)")
     print(f"max |fkine - reference| over 1000 poses: {err:.1e}")
     if args.json:
         print(json.dumps({"poses_per_s": rows, "fkine_vs_rtb": r_rtb, "fkine_vs_reference": r_ref,
-                          "mc_seconds": t_mc, "mc_memory": mem}))
+                          "mc_seconds": t_mc, "mc_memory": mem, "calibrate_s": t_cal}))
     return 0
 
 

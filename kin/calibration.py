@@ -287,6 +287,7 @@ class CalibrationResult:
         delta: ``(n, 4)`` identified deviations (alpha, a, theta, d), SI; zero where held fixed.
         identifiable: ``(n, 4)`` bool: which were estimated.
         std_errors: ``(n, 4)`` standard errors from the residual covariance (NaN where fixed).
+        covariance: ``(4n, 4n)`` covariance of ``delta.ravel()`` (zero rows/columns where fixed).
         identifiability: the :class:`Identifiability` of the pose set.
         residual_before, residual_after: ``(m,)`` position residual norms at the nominal and the
             identified table (m).
@@ -298,6 +299,7 @@ class CalibrationResult:
     delta: np.ndarray
     identifiable: np.ndarray
     std_errors: np.ndarray
+    covariance: np.ndarray
     identifiability: Identifiability
     residual_before: np.ndarray
     residual_after: np.ndarray
@@ -307,6 +309,12 @@ class CalibrationResult:
     success: bool
     message: str
     nfev: int
+
+    def pose_covariance(self, robot: DHRobot, q) -> np.ndarray:
+        """``(..., 6, 6)`` covariance of the calibrated model's tool pose at ``q`` (first order)."""
+        G = param_jacobian(robot, q, self.delta)
+        Gf = G.reshape(G.shape[:-2] + (-1,))
+        return Gf @ self.covariance @ np.swapaxes(Gf, -1, -2)
 
     def robot(self, nominal: DHRobot) -> DHRobot:
         """The identified robot: the nominal table plus :attr:`delta`."""
@@ -397,9 +405,11 @@ def calibrate(
     rss = float(res.fun @ res.fun)
     sigma = math.sqrt(rss / dof)
     J = jac(res.x)
+    cov_full = np.zeros((n_par, n_par))
     try:
         cov = sigma**2 * np.linalg.inv(J.T @ J)
         se_free = np.sqrt(np.clip(np.diag(cov), 0, None))
+        cov_full[np.ix_(free, free)] = cov
     except np.linalg.LinAlgError:
         se_free = np.full(p, np.nan)
     se = np.full(n_par, np.nan)
@@ -414,7 +424,7 @@ def calibrate(
     pb, ob = norms(r0)
     pa, oa = norms(res.fun)
     return CalibrationResult(
-        delta=delta, identifiable=free.reshape(robot.n, 4), std_errors=se.reshape(robot.n, 4),
+        delta=delta, identifiable=free.reshape(robot.n, 4), std_errors=se.reshape(robot.n, 4), covariance=cov_full,
         identifiability=ident, residual_before=pb, residual_after=pa, rotation_before=ob, rotation_after=oa,
         sigma=sigma, success=bool(res.success), message=str(res.message), nfev=int(res.nfev),
     )

@@ -207,3 +207,20 @@ def test_calibrate_cli_writes_a_report(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "armtol", "calibrate", "--measurements", str(bad)],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "missing column" in proc.stderr
+
+
+def test_calibrated_pose_covariance_matches_repeated_calibrations(puma_tool):
+    """The reported covariance predicts the scatter of the calibrated tool position over noise draws."""
+    robot = puma_tool
+    q = random_poses(robot, 60, 21)
+    delta = kin.sample_deviations(robot, TOL, 1, seed=22)[0]
+    q_eval = np.radians([10, -40, 120, 15, 30, -20])
+    tips, covs = [], []
+    for s in range(40):
+        data = C.simulate_measurements(robot, q, TOL, position_noise=1e-5, true_delta=delta, seed=100 + s)
+        res = kin.calibrate(robot, data.q, data.measured)
+        tips.append(kin.fkine(robot, q_eval, res.delta)[:3, 3])
+        covs.append(res.pose_covariance(robot, q_eval)[:3, :3])
+    emp = np.cov(np.array(tips).T)
+    pred = np.mean(covs, axis=0)
+    np.testing.assert_allclose(np.sqrt(np.diag(emp)), np.sqrt(np.diag(pred)), rtol=0.35)

@@ -148,6 +148,21 @@ def test_viewer_renders_the_arm_and_reacts_per_tab(browser, app):
     page_a.close()
 
 
+def test_calibration_panel_in_the_browser(browser, app):
+    ARTIFACTS.mkdir(exist_ok=True)
+    page, _ = open_viewer(browser, app)
+    page.get_by_role("tab", name="Calibration").click()
+    page.get_by_role("button", name="measure and calibrate").click()
+    page.get_by_text("parameters identified").first.wait_for(timeout=30000)
+    page.get_by_text("compensated arm").first.wait_for(timeout=30000)
+    time.sleep(1.5)
+    png = page.screenshot(path=str(ARTIFACTS / "viewer-calibration.png"))
+    px = scene_pixels(png)
+    green = ((px[..., 1] > 0.5) & (px[..., 0] < 0.45) & (px[..., 2] < 0.55)).mean()
+    assert green > 1e-4, "the compensated (green) arm is not visible"
+    page.close()
+
+
 def test_token_less_url_is_refused_in_the_browser(browser, app):
     page = browser.new_page()
     response = page.goto(app.url.replace(f"{app.token}/", ""))

@@ -234,3 +234,22 @@ def test_serve_binds_loopback_and_reports_a_busy_port():
             second.stop()
     finally:
         first.stop()
+
+
+def test_calibration_panel_compensates_the_perturbed_arm(app):
+    s = app.shared_session
+    s.guarded(s._on_calibrate)(None)
+    assert s.errors == 0 and s.calib is not None
+    res, true = s.calib["result"], s.calib["true_delta"]
+    np.testing.assert_array_equal(true, s.state.delta)
+    assert "parameters identified" in s.cal_md.content
+    assert "**calibrated**: compensated arm" in s.readout.content
+    # the green arm is the real robot at compensated commands: close to the nominal tool point
+    q_cmd = kin.compensate(s.state.robot, res.delta, s.state.q, position_only=True)
+    off = np.linalg.norm(kin.fkine(s.state.robot, q_cmd, true)[:3, 3] - s.view.tool)
+    assert off < 0.05 * np.linalg.norm(s.view.ghost_error)
+    assert s.comp_links.visible and s.comp_ellipsoid.visible
+    s.joint_sliders[0].value = 20.0  # follows the pose
+    assert s.errors == 0 and "compensated arm" in s.readout.content
+    s.guarded(s._on_clear_calibration)(None)
+    assert s.calib is None and not s.comp_links.visible

@@ -157,6 +157,8 @@ class Session:
         self.tab_doe = tabs.add_tab("DOE")
         with self.tab_doe:
             self._build_doe_tab()
+        with tabs.add_tab("Calibration"):
+            self._build_calibration_tab()
         with tabs.add_tab("Export"):
             self._build_export_tab()
 
@@ -265,6 +267,22 @@ class Session:
         self.doe_md = g.add_markdown("Runs a 2^k design on the tolerances with `kin` and analyses it with `doe`.")
         self.doe_plot = self.doe_plot2 = None
 
+    def _build_calibration_tab(self) -> None:
+        g = self.gui
+        g.add_markdown("Treats the orange perturbed arm as the real robot: measures its tool at random poses "
+                       "(a simulated laser tracker with noise), identifies its DH deviations, and drives it with "
+                       "compensated joint commands — the **green** arm and ellipsoid. Red: before calibration.")
+        self.cal_poses = g.add_number("measured poses", 50, min=10, max=500, step=1)
+        self.cal_noise = g.add_number("tracker noise [mm]", 0.01, min=0.0001, max=1.0, step=0.001)
+        self.cal_full = g.add_checkbox("full poses (position + orientation)", initial_value=False)
+        run = g.add_button("measure and calibrate")
+        run.on_click(self.guarded(self._on_calibrate))
+        clear = g.add_button("clear calibration")
+        clear.on_click(self.guarded(self._on_clear_calibration))
+        self.cal_md = g.add_markdown("Not calibrated.")
+        self.calib = None
+        self.comp_links = self.comp_joints = self.comp_ellipsoid = None
+
     def _build_export_tab(self) -> None:
         g = self.gui
         b1 = g.add_button("download analysis (JSON)")
@@ -298,6 +316,7 @@ class Session:
         for node in self._arm_nodes:
             node.remove()
         self._arm_nodes = []
+        self.comp_links = self.comp_joints = None
         s = self.scene
         robot = self.state.robot
         size = geometry.robot_scale(robot)
@@ -380,7 +399,8 @@ class Session:
             self.overlay_label.text = (f"×{k:.0f}  e_g {cur.global_error * 1e3:.3f} mm ({st.mode})"
                                        if k >= 1.5 else f"×1  e_g {cur.global_error * 1e3:.3f} mm ({st.mode})")
             self._draw_frames(view)
-            self.readout.content = readout_markdown(view)
+            extra = self._draw_compensated(view)
+            self.readout.content = readout_markdown(view) + extra
         self.last_update_s = time.perf_counter() - t0
 
     def _atomic(self):
@@ -462,6 +482,7 @@ class Session:
 
     def set_robot(self, robot: kin.DHRobot) -> None:
         self._on_play_stop()
+        self._clear_calibration()
         self.state.set_robot(robot)
         self.waypoints = []
         self.path = None
@@ -731,6 +752,96 @@ class Session:
             if note is not None:
                 note.title, note.body, note.loading, note.with_close_button = "DOE failed", str(exc), False, True
                 note.color = "red"
+
+    # -- calibration -------------------------------------------------------------------------------
+    def _on_calibrate(self, event) -> None:
+        from kin import calibration as C
+
+        st = self.state
+        robot = st.robot
+        m = int(self.cal_poses.value)
+        noise = float(self.cal_noise.value) * 1e-3
+        if not (10 <= m <= 500) or not (noise > 0):
+            raise ValueError("calibration: 10 to 500 poses and a positive tracker noise, please")
+        rng = np.random.default_rng(st.seed)
+        lim = robot.qlim if robot.qlim is not None else np.tile([-np.pi, np.pi], (robot.n, 1))
+        lo, hi = np.maximum(lim[:, 0], -np.pi), np.minimum(lim[:, 1], np.pi)
+        q = rng.uniform(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo), (m + 30, robot.n))
+        true_delta = st.delta.copy()
+        data = C.simulate_measurements(robot, q[:m], kin.Tolerances(), noise, noise, bool(self.cal_full.value), rng,
+                                       true_delta=true_delta)
+        res = kin.calibrate(robot, data.q, data.measured, position_noise=noise, orientation_noise=noise)
+        hold = q[m:]
+        P = kin.fkine(robot, hold, true_delta)[:, :3, 3]
+        before = np.linalg.norm(P - kin.fkine(robot, hold)[:, :3, 3], axis=1) * 1e3
+        after = np.linalg.norm(P - kin.fkine(robot, hold, res.delta)[:, :3, 3], axis=1) * 1e3
+        self.calib = {"result": res, "true_delta": true_delta, "robot": robot}
+        self.cal_md.content = (
+            f"**{int(res.identifiable.sum())} of {res.identifiable.size} parameters identified** from {m} "
+            f"{'poses' if self.cal_full.value else 'positions'}; model error on 30 held-out poses: rms "
+            f"{np.sqrt(np.mean(before**2)):.4f} mm before, {np.sqrt(np.mean(after**2)):.4f} mm after "
+            f"(noise {noise * 1e3 * np.sqrt(3):.4f} mm rms).\n\n```\n{res.identifiability.report()}\n```")
+        self.update()
+
+    def _clear_calibration(self) -> None:
+        self.calib = None
+        for h in (self.comp_links, self.comp_joints, self.comp_ellipsoid):
+            if h is not None:
+                h.visible = False
+        if hasattr(self, "cal_md"):
+            self.cal_md.content = "Not calibrated."
+
+    def _on_clear_calibration(self, event) -> None:
+        self._clear_calibration()
+        self.update()
+
+    def _draw_compensated(self, view) -> str:
+        """The real (perturbed) robot driven with compensated commands, and its calibrated ellipsoid."""
+        if self.calib is None:
+            return ""
+        st, res, true = self.state, self.calib["result"], self.calib["true_delta"]
+        try:
+            q_cmd = kin.compensate(st.robot, res.delta, st.q, position_only=not self.cal_full.value)
+        except ValueError:
+            for h in (self.comp_links, self.comp_joints, self.comp_ellipsoid):
+                if h is not None:
+                    h.visible = False
+            return "\n\ncompensation: this pose cannot be reached by the identified robot"
+        raw = geometry.skeleton(st.robot, q_cmd, true)
+        comp = geometry.exaggerate(raw, view.nominal, st.exaggeration)
+        cv, cf = geometry.unit_cylinder()
+        jv, jf = geometry.unit_joint()
+        links = geometry.segment_instances(comp, self.r_link * 1.08)
+        joints = geometry.joint_instances(comp, self.r_joint * 1.08, self.l_joint)
+        if self.comp_links is None:
+            kw = dict(batched_colors=(30, 170, 80), opacity=0.45, lod="off", cast_shadow=False, receive_shadow=False)
+            self.comp_links = self.scene.add_batched_meshes_simple(
+                "/armtol/compensated/links", cv, cf, batched_wxyzs=links[1], batched_positions=links[0],
+                batched_scales=links[2], **kw)
+            self.comp_joints = self.scene.add_batched_meshes_simple(
+                "/armtol/compensated/joints", jv, jf, batched_wxyzs=joints[1], batched_positions=joints[0],
+                batched_scales=joints[2], **kw)
+            self._arm_nodes += [self.comp_links, self.comp_joints]
+        else:
+            self.comp_links.batched_positions, self.comp_links.batched_wxyzs, self.comp_links.batched_scales = links
+            self.comp_joints.batched_positions, self.comp_joints.batched_wxyzs, self.comp_joints.batched_scales = joints
+        self.comp_links.visible = self.comp_joints.visible = True
+        ell = kin.ellipsoid(res.pose_covariance(st.robot, q_cmd)[:3, :3], st.confidence)
+        R = ell.axes.copy()
+        if np.linalg.det(R) < 0:
+            R[:, 2] *= -1
+        if self.comp_ellipsoid is None:
+            self.comp_ellipsoid = self.scene.add_icosphere("/armtol/overlay/calibrated", radius=1.0,
+                                                           color=(30, 170, 80), opacity=0.6, cast_shadow=False)
+        self.comp_ellipsoid.position = view.tool
+        self.comp_ellipsoid.wxyz = geometry.quat_from_matrix(R)
+        self.comp_ellipsoid.scale = tuple(np.maximum(ell.radii * st.exaggeration, 1e-9))
+        self.comp_ellipsoid.visible = True
+        err = np.linalg.norm(raw.tool - view.tool) * 1e3
+        stale = "" if np.array_equal(true, st.delta) else " (the perturbed arm changed since: re-run)"
+        return (f"\n\n**calibrated**: compensated arm {err:.4f} mm off (uncalibrated "
+                f"{np.linalg.norm(view.ghost_error) * 1e3:.4f} mm); calibrated ellipsoid "
+                + " / ".join(f"{v * 1e3:.4f}" for v in ell.radii) + f" mm{stale}")
 
     # -- export ------------------------------------------------------------------------------------
     def analysis_dict(self) -> dict:
