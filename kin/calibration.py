@@ -52,12 +52,6 @@ class Measurements:
     def full_pose(self) -> bool:
         return self.measured.ndim == 3
 
-    def split(self, n_train: int) -> tuple[Measurements, Measurements]:
-        """The first ``n_train`` poses and the rest (for held-out validation)."""
-        a = Measurements(self.q[:n_train], self.measured[:n_train], self.true_delta)
-        b = Measurements(self.q[n_train:], self.measured[n_train:], self.true_delta)
-        return a, b
-
 
 def _check_measurements(robot: DHRobot, q, measured) -> tuple[np.ndarray, np.ndarray]:
     q = robot.check_q(q)

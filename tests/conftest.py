@@ -19,6 +19,18 @@ def puma_std():
     return kin.puma560("standard")
 
 
+@pytest.fixture
+def app():
+    """A viewer server with one session per tab, on a free loopback port, stopped after the test."""
+    from viz.server import ArmtolServer
+
+    server = ArmtolServer(kin.puma560(), host="127.0.0.1", port=0)
+    try:
+        yield server
+    finally:
+        server.stop()
+
+
 def random_transform(rng: np.random.Generator, scale: float = 0.2) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 

@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 import kin
-from viz.server import ArmtolServer
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -38,15 +37,6 @@ def browser():
             yield b
         finally:
             b.close()
-
-
-@pytest.fixture
-def app():
-    server = ArmtolServer(kin.puma560(), host="127.0.0.1", port=0)
-    try:
-        yield server
-    finally:
-        server.stop()
 
 
 def readout_eg(page) -> tuple[float, float]:

@@ -7,22 +7,11 @@ import re
 import time
 
 import numpy as np
-import pytest
 
 import kin
 from tests.viser_client import ViserTestClient
-from viz.server import ArmtolServer
 
 N_CLIENTS = 20
-
-
-@pytest.fixture
-def app():
-    server = ArmtolServer(kin.puma560(), host="127.0.0.1", port=0)
-    try:
-        yield server
-    finally:
-        server.stop()
 
 
 def readout_eg(text: str) -> float:

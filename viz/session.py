@@ -9,6 +9,7 @@ All numbers come from :func:`viz.model.compute` (that is, from :mod:`kin` and :m
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -123,19 +124,14 @@ class Session:
 
         return wrapper
 
+    @contextlib.contextmanager
     def quiet(self):
         """Context in which GUI values set by the session do not fire its callbacks."""
-        import contextlib
-
-        @contextlib.contextmanager
-        def cm():
-            self._quiet += 1
-            try:
-                yield
-            finally:
-                self._quiet -= 1
-
-        return cm()
+        self._quiet += 1
+        try:
+            yield
+        finally:
+            self._quiet -= 1
 
     def close(self) -> None:
         with self.lock:
@@ -404,9 +400,8 @@ class Session:
         self.last_update_s = time.perf_counter() - t0
 
     def _atomic(self):
+        """Batch this update's scene messages where the API allows it."""
         atomic = getattr(self.scene, "atomic", None)
-        import contextlib
-
         return atomic() if callable(atomic) else contextlib.nullcontext()
 
     def _draw_cloud(self, view) -> None:
