@@ -35,6 +35,9 @@ def add_parser(sub) -> None:
     p.add_argument("--full-pose", action="store_true", help="simulate full-pose measurements (default: positions)")
     p.add_argument("--select-from", type=int, default=0,
                    help="choose the --poses measurement poses from this many random candidates (observability)")
+    p.add_argument("--estimate-base", action="store_true",
+                   help="also identify the base transform (where the tracker sees the robot)")
+    p.add_argument("--estimate-tool", action="store_true", help="also identify the tool transform")
     p.add_argument("--noise-mm", type=float, default=0.01, help="measurement noise, mm (1 sigma)")
     p.add_argument("--noise-deg", type=float, default=0.001, help="orientation measurement noise, deg (1 sigma)")
     add_tolerance_args(p)
@@ -50,6 +53,21 @@ def _random_poses(robot: kin.DHRobot, m: int, rng: np.random.Generator) -> np.nd
         lo, hi = np.maximum(lo, -np.pi), np.minimum(hi, np.pi)
         return rng.uniform(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo), (m, robot.n))
     return rng.uniform(-np.pi, np.pi, (m, robot.n))
+
+
+def _well_conditioned(robot: kin.DHRobot, q: np.ndarray, ratio: float = 0.02) -> np.ndarray:
+    """Poses whose position Jacobian keeps σ_min / σ_max above ``ratio`` (away from singularities)."""
+    s = np.linalg.svd(kin.jacobian(robot, q)[:, :3], compute_uv=False)
+    return q[s[:, min(2, s.shape[1] - 1)] > ratio * s[:, 0]]
+
+
+def _compensate(robot, identified, q_target):
+    """Commands for the identified robot (its table, base and tool) to reach the nominal targets."""
+    targets = kin.fkine(robot, q_target)
+    q_cmd, err = C.inverse_kinematics(identified, targets, q_target, position_only=True)
+    if np.any(err > 1e-9):
+        raise ValueError("compensation: some held-out targets were not reached")
+    return q_cmd
 
 
 def _stats(e: np.ndarray) -> dict:
@@ -86,17 +104,21 @@ def run(args) -> int:
             q_train = _random_poses(robot, args.poses, rng)
         train = C.simulate_measurements(robot, q_train, tol, pn, on, args.full_pose, rng)
         true_delta = train.true_delta
-        hold = C.simulate_measurements(robot, _random_poses(robot, args.holdout, rng), tol, pn, on, False, rng,
-                                       true_delta=true_delta)
-    res = kin.calibrate(robot, train.q, train.measured, position_noise=pn, orientation_noise=on)
+        # held-out targets away from singularities, where a compensation can be judged at all
+        q_hold = _well_conditioned(robot, _random_poses(robot, 4 * args.holdout, rng))[: args.holdout]
+        hold = C.simulate_measurements(robot, q_hold, tol, pn, on, False, rng, true_delta=true_delta)
+    frames = tuple(f for f, on_ in (("base", args.estimate_base), ("tool", args.estimate_tool)) if on_)
+    res = kin.calibrate(robot, train.q, train.measured, position_noise=pn, orientation_noise=on, frames=frames)
+    identified = res.robot(robot)
     P_hold = hold.measured[:, :3, 3] if hold.full_pose else hold.measured
     before = P_hold - kin.fkine(robot, hold.q)[:, :3, 3]
-    after = P_hold - kin.fkine(robot, hold.q, res.delta)[:, :3, 3]
+    after = P_hold - kin.fkine(identified, hold.q)[:, :3, 3]
     summary = {
         "robot": robot.name, "convention": robot.convention,
         "data": "simulated" if true_delta is not None else str(args.measurements),
         "full_pose": bool(train.full_pose), "poses": int(train.q.shape[0]), "holdout": int(hold.q.shape[0]),
-        "identified": int(res.identifiable.sum()), "of": int(res.identifiable.size),
+        "identified": int(sum(res.identifiability.parameters.values())),
+        "of": len(res.identifiability.parameters), "frames": list(frames),
         "condition_number": res.identifiability.condition_number,
         "observability": res.identifiability.indices,
         "held_fixed": {k: [(p, c) for p, c in v] for k, v in res.identifiability.confounded.items()},
@@ -106,7 +128,7 @@ def run(args) -> int:
     if true_delta is not None:
         # compensation on the true (simulated) robot, at the held-out targets
         goal = kin.fkine(robot, hold.q)[:, :3, 3]
-        q_cmd = kin.compensate(robot, res.delta, hold.q, position_only=True)
+        q_cmd = _compensate(robot, identified, hold.q)
         comp = kin.fkine(robot, q_cmd, true_delta)[:, :3, 3] - goal
 
         def measure(q):
@@ -114,7 +136,9 @@ def run(args) -> int:
 
         mirror = kin.mirror_compensate(robot, hold.q, measure, iterations=3)
         summary["compensated_model_true_robot"] = _stats(comp)
-        summary["mirror_rms_mm_by_iteration"] = [float(np.sqrt(np.mean(e**2)) * 1e3) for e in mirror.errors]
+        ok = ~mirror.unreached  # targets whose re-aimed points the nominal model could not reach are left out
+        summary["mirror_rms_mm_by_iteration"] = [float(np.sqrt(np.mean(e[ok] ** 2)) * 1e3) for e in mirror.errors]
+        summary["mirror_unreached"] = int(mirror.unreached.sum())
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     _write_report(out, robot, res, summary, before, after, true_delta)
@@ -130,7 +154,8 @@ def run(args) -> int:
             c = summary["compensated_model_true_robot"]
             print(f"model-based compensation on the true robot: rms {c['rms_mm']:.4f} mm, max {c['max_mm']:.4f} mm; "
                   "mirror method rms by iteration [mm]: "
-                  + ", ".join(f"{v:.4f}" for v in summary["mirror_rms_mm_by_iteration"]))
+                  + ", ".join(f"{v:.4f}" for v in summary["mirror_rms_mm_by_iteration"])
+                  + (f" ({summary['mirror_unreached']} target(s) it could not re-aim)" if summary["mirror_unreached"] else ""))
         print(f"report: {out / 'report.md'}")
     return 0
 
@@ -199,7 +224,8 @@ def _write_report(out: Path, robot, res, summary, before, after, true_delta) -> 
         md += ["", "## Compensation (on the simulated true robot, held-out targets)", "",
                f"- model-based (identified robot, inverse kinematics): rms {c['rms_mm']:.4f} mm, max {c['max_mm']:.4f} mm",
                "- mirror method, rms by iteration [mm]: "
-               + ", ".join(f"{v:.4f}" for v in summary["mirror_rms_mm_by_iteration"])]
+               + ", ".join(f"{v:.4f}" for v in summary["mirror_rms_mm_by_iteration"])
+               + f" (targets it could not re-aim, left out: {summary['mirror_unreached']})"]
     md += ["", "## Identified deviations", ""] + rows + ["", "![before and after](before_after.png)", ""]
     (out / "report.md").write_text("\n".join(md), encoding="utf-8")
     (out / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")

@@ -174,23 +174,83 @@ def save_measurements(path: str | Path, robot: DHRobot, data: Measurements) -> P
 # -- identification ----------------------------------------------------------------------------------
 
 
-def parameter_names(robot: DHRobot) -> list[str]:
-    """``alpha1, a1, theta1, d1, alpha2, ...`` in the order of ``delta.ravel()``.
+FRAMES = ("base", "tool")
+_TWIST = ("x", "y", "z", "rx", "ry", "rz")
+
+
+def parameter_names(robot: DHRobot, frames: tuple[str, ...] = ()) -> list[str]:
+    """``alpha1, a1, theta1, d1, alpha2, ...`` in the order of ``delta.ravel()``, then
+    ``base_x .. base_rz`` and ``tool_x .. tool_rz`` for the frames estimated.
 
     For modified DH, ``alpha{i}`` and ``a{i}`` are row i's alpha_{i-1} and a_{i-1}.
     """
-    return [f"{k}{i + 1}" for i in range(robot.n) for k in PARAM_NAMES]
+    return [f"{k}{i + 1}" for i in range(robot.n) for k in PARAM_NAMES] + [f"{f}_{c}" for f in frames for c in _TWIST]
+
+
+def _check_frames(frames) -> tuple[str, ...]:
+    frames = tuple(frames)
+    bad = [f for f in frames if f not in FRAMES] + (["duplicate"] if len(set(frames)) != len(frames) else [])
+    if bad:
+        raise ValueError(f"frames: expected a subset of {FRAMES}, got {frames!r}")
+    return tuple(f for f in FRAMES if f in frames)
+
+
+def twist_transform(tw) -> np.ndarray:
+    """``[R(ω), v; 0, 1]`` of a 6-vector ``(v, ω)`` (m, rotation vector in rad)."""
+    from scipy.spatial.transform import Rotation
+
+    tw = np.asarray(tw, dtype=float)
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_rotvec(tw[3:]).as_matrix()
+    T[:3, 3] = tw[:3]
+    return T
+
+
+def _with_frames(robot: DHRobot, frames: tuple[str, ...], tw: np.ndarray) -> DHRobot:
+    """The robot with its base moved by ``E(b)`` (world frame) and its tool by ``E(t)`` (tool frame)."""
+    if not frames:
+        return robot
+    changes = {}
+    for i, f in enumerate(frames):
+        E = twist_transform(tw[6 * i : 6 * i + 6])
+        changes[f] = E @ robot.base if f == "base" else robot.tool @ E
+    return robot.replace(**changes)
+
+
+def _pose_derivatives(robot: DHRobot, q, delta, frames: tuple[str, ...]) -> np.ndarray:
+    """``(m, 6, 4n + 6·len(frames))``: d(tool position, rotation)/d(DH deviations, frame twists)."""
+    G = param_jacobian(robot, q, delta)
+    G = G.reshape(G.shape[:-2] + (-1,))
+    if not frames:
+        return G
+    T = fkine(robot, q, delta)
+    p, R = T[..., :3, 3], T[..., :3, :3]
+    m = G.shape[0]
+    cols = [G]
+    for f in frames:
+        F = np.zeros((m, 6, 6))
+        if f == "base":  # world-frame twist: p -> R(w) p + v
+            F[:, :3, :3] = np.eye(3)
+            F[:, 0, 4], F[:, 0, 5] = p[:, 2], -p[:, 1]
+            F[:, 1, 3], F[:, 1, 5] = -p[:, 2], p[:, 0]
+            F[:, 2, 3], F[:, 2, 4] = p[:, 1], -p[:, 0]
+            F[:, 3:, 3:] = np.eye(3)
+        else:  # tool-frame twist: the tool point moves along the tool axes, turns about them
+            F[:, :3, :3] = R
+            F[:, 3:, 3:] = R
+        cols.append(F)
+    return np.concatenate(cols, axis=-1)
 
 
 def identification_jacobian(robot: DHRobot, q, full_pose: bool, delta=None,
-                            position_noise: float = 1e-5, orientation_noise: float = 1e-5) -> np.ndarray:
-    """Whitened ``(m·k, 4n)`` derivative of the measured quantities w.r.t. the DH deviations.
+                            position_noise: float = 1e-5, orientation_noise: float = 1e-5,
+                            frames: tuple[str, ...] = ()) -> np.ndarray:
+    """Whitened ``(m·k, P)`` derivative of the measured quantities w.r.t. the parameters.
 
-    k = 3 rows per pose for positions, 6 for full poses (position / ``position_noise``, rotation /
-    ``orientation_noise``).
+    P = 4n DH deviations (+ 6 per estimated base/tool frame); k = 3 rows per pose for positions,
+    6 for full poses (position / ``position_noise``, rotation / ``orientation_noise``).
     """
-    G = param_jacobian(robot, q, delta)  # (m, 6, n, 4)
-    G = G.reshape(G.shape[0], 6, -1)
+    G = _pose_derivatives(robot, np.atleast_2d(q), delta, _check_frames(frames))
     if not full_pose:
         return (G[:, :3] / position_noise).reshape(-1, G.shape[-1])
     w = np.array([1 / position_noise] * 3 + [1 / orientation_noise] * 3)
@@ -202,7 +262,8 @@ class Identifiability:
     """Which parameters a pose set can identify.
 
     Attributes:
-        identifiable: ``(n, 4)`` bool.
+        identifiable: ``(n, 4)`` bool (the DH parameters; see :attr:`parameters` for frame ones).
+        parameters: name -> identifiable, for every parameter including base/tool twists.
         rank: numerical rank of the column-scaled identification Jacobian.
         singular_values: of the column-scaled Jacobian restricted to the identifiable columns.
         condition_number: σ_max / σ_min of that matrix.
@@ -213,6 +274,7 @@ class Identifiability:
     """
 
     identifiable: np.ndarray
+    parameters: dict
     rank: int
     singular_values: np.ndarray
     condition_number: float
@@ -222,8 +284,9 @@ class Identifiability:
     names: list
 
     def report(self) -> str:
-        n_par = self.identifiable.size
-        lines = [f"identifiable: {self.rank} of {n_par} DH parameters; condition number "
+        n_par = len(self.parameters)
+        what = "DH parameters" if n_par == self.identifiable.size else "parameters (DH and frame twists)"
+        lines = [f"identifiable: {self.rank} of {n_par} {what}; condition number "
                  f"{self.condition_number:.3g}; observability O1 = {self.observability:.4g}"]
         for name, partners in self.confounded.items():
             if partners:
@@ -235,10 +298,16 @@ class Identifiability:
 
 
 def identifiability(robot: DHRobot, q, full_pose: bool = False, delta=None, rtol: float = 1e-6,
-                    position_noise: float = 1e-5, orientation_noise: float = 1e-5) -> Identifiability:
-    """Rank analysis of the identification Jacobian of a pose set (see the module docstring)."""
+                    position_noise: float = 1e-5, orientation_noise: float = 1e-5,
+                    frames: tuple[str, ...] = ()) -> Identifiability:
+    """Rank analysis of the identification Jacobian of a pose set (see the module docstring).
+
+    ``frames`` adds the base and/or tool transform (6 twist parameters each) to the DH deviations.
+    """
     q = robot.check_q(q)
-    J = identification_jacobian(robot, np.atleast_2d(q), full_pose, delta, position_noise, orientation_noise)
+    frames = _check_frames(frames)
+    J = identification_jacobian(robot, np.atleast_2d(q), full_pose, delta, position_noise, orientation_noise,
+                                frames)
     m = np.atleast_2d(q).shape[0]
     norms = np.linalg.norm(J, axis=0)
     alive = norms > rtol * norms.max()
@@ -251,7 +320,7 @@ def identifiability(robot: DHRobot, q, full_pose: bool = False, delta=None, rtol
     drop = np.sort(piv[rank:])
     ident = np.zeros(J.shape[1], dtype=bool)
     ident[keep] = True
-    names = parameter_names(robot)
+    names = parameter_names(robot, frames)
     confounded = {}
     for j in drop:
         if not alive[j]:
@@ -267,7 +336,8 @@ def identifiability(robot: DHRobot, q, full_pose: bool = False, delta=None, rtol
     indices = {"O1": o1, "O2": float(s[-1] / s[0]) if L else 0.0, "O3": float(s[-1]) if L else 0.0,
                "O4": float(s[-1] ** 2 / s[0]) if L else 0.0}
     return Identifiability(
-        identifiable=ident.reshape(robot.n, 4), rank=rank, singular_values=s,
+        identifiable=ident[: 4 * robot.n].reshape(robot.n, 4), parameters=dict(zip(names, ident.tolist(), strict=True)),
+        rank=rank, singular_values=s,
         condition_number=float(s[0] / s[-1]) if L else math.inf, observability=o1, indices=indices,
         confounded=confounded, names=names,
     )
@@ -281,10 +351,13 @@ class CalibrationResult:
         delta: ``(n, 4)`` identified deviations (alpha, a, theta, d), SI; zero where held fixed.
         identifiable: ``(n, 4)`` bool: which were estimated.
         std_errors: ``(n, 4)`` standard errors from the residual covariance (NaN where fixed).
-        covariance: ``(4n, 4n)`` covariance of ``delta.ravel()`` (zero rows/columns where fixed).
+        frames: the base/tool frames estimated; ``frame_twists`` their ``(6,)`` twists
+            ``(v, ω)`` (m, rad), ``frame_std_errors`` their standard errors (NaN where fixed).
+        covariance: covariance of the parameter vector ``[delta.ravel(), twists...]`` (zero
+            rows/columns where fixed).
         identifiability: the :class:`Identifiability` of the pose set.
         residual_before, residual_after: ``(m,)`` position residual norms at the nominal and the
-            identified table (m).
+            identified model (m).
         rotation_before, rotation_after: ``(m,)`` rotation residual norms (rad), full-pose data only.
         sigma: √(RSS/ν) of the whitened residuals: ≈ 1 when the noise levels given were right.
         success, message, nfev: from scipy.optimize.least_squares.
@@ -293,6 +366,9 @@ class CalibrationResult:
     delta: np.ndarray
     identifiable: np.ndarray
     std_errors: np.ndarray
+    frames: tuple
+    frame_twists: dict
+    frame_std_errors: dict
     covariance: np.ndarray
     identifiability: Identifiability
     residual_before: np.ndarray
@@ -304,25 +380,34 @@ class CalibrationResult:
     message: str
     nfev: int
 
-    def pose_covariance(self, robot: DHRobot, q) -> np.ndarray:
-        """``(..., 6, 6)`` covariance of the calibrated model's tool pose at ``q`` (first order)."""
-        G = param_jacobian(robot, q, self.delta)
-        Gf = G.reshape(G.shape[:-2] + (-1,))
-        return Gf @ self.covariance @ np.swapaxes(Gf, -1, -2)
+    def _twist_vector(self) -> np.ndarray:
+        return np.concatenate([self.frame_twists[f] for f in self.frames]) if self.frames else np.zeros(0)
 
     def robot(self, nominal: DHRobot) -> DHRobot:
-        """The identified robot: the nominal table plus :attr:`delta`."""
-        return nominal.perturbed(self.delta)
+        """The identified robot: the nominal table plus :attr:`delta`, with the identified base/tool."""
+        return _with_frames(nominal, self.frames, self._twist_vector()).perturbed(self.delta)
 
-    def summary(self, names: list[str] | None = None) -> str:
+    def pose_covariance(self, robot: DHRobot, q) -> np.ndarray:
+        """``(..., 6, 6)`` covariance of the calibrated model's tool pose at ``q`` (first order)."""
+        framed = _with_frames(robot, self.frames, self._twist_vector())
+        G = _pose_derivatives(framed, np.atleast_2d(q), self.delta, self.frames)
+        C = G @ self.covariance @ np.swapaxes(G, -1, -2)
+        return C.reshape(np.shape(q)[:-1] + (6, 6))
+
+    def summary(self) -> str:
         rb, ra = self.residual_before * 1e3, self.residual_after * 1e3
+        n_id = sum(self.identifiability.parameters.values())
         lines = [
-            f"calibration: {rb.size} poses, {int(self.identifiable.sum())} parameters identified "
+            f"calibration: {rb.size} poses, {n_id} parameters identified "
             f"({'converged' if self.success else 'NOT converged'}: {self.message}); sigma = {self.sigma:.3g}",
             f"position residual [mm]  before: rms {np.sqrt(np.mean(rb**2)):.4f}, max {rb.max():.4f}   "
             f"after: rms {np.sqrt(np.mean(ra**2)):.4f}, max {ra.max():.4f}",
             self.identifiability.report(),
         ]
+        for f in self.frames:
+            tw = self.frame_twists[f]
+            lines.append(f"{f}: shift ({', '.join(f'{v * 1e3:+.4f}' for v in tw[:3])}) mm, turn "
+                         f"({', '.join(f'{np.degrees(v):+.5f}' for v in tw[3:])}) deg")
         return "\n".join(lines)
 
 
@@ -341,6 +426,7 @@ def calibrate(
     position_noise: float = 1e-5,
     orientation_noise: float = 1e-5,
     fixed=None,
+    frames: tuple[str, ...] = (),
     rtol: float = 1e-6,
     method: str = "lm",
 ) -> CalibrationResult:
@@ -352,8 +438,11 @@ def calibrate(
         measured: ``(m, 3)`` tool positions (m) or ``(m, 4, 4)`` tool poses, world frame.
         position_noise, orientation_noise: measurement standard deviations (m, rad); they weight
             position against orientation and scale the standard errors.
-        fixed: optional ``(n, 4)`` bool of parameters to hold at zero in addition to those the rank
-            analysis finds unidentifiable.
+        fixed: optional ``(n, 4)`` bool of DH parameters to hold at zero in addition to those the
+            rank analysis finds unidentifiable.
+        frames: also estimate the ``"base"`` (where the tracker sees the robot) and/or ``"tool"``
+            transform, 6 twist parameters each; redundancies with the DH parameters are found by
+            the same rank analysis.
         rtol: relative singular-value threshold of the rank analysis.
         method: ``"lm"`` (Levenberg–Marquardt) or ``"trf"`` (trust region), scipy's least_squares.
     """
@@ -361,53 +450,53 @@ def calibrate(
         raise ValueError("position_noise and orientation_noise: expected positive standard deviations (m, rad)")
     if method not in ("lm", "trf"):
         raise ValueError(f"method: expected 'lm' or 'trf', got {method!r}")
+    frames = _check_frames(frames)
     q, M = _check_measurements(robot, q, measured)
     full = M.ndim == 3
     k = 6 if full else 3
-    n_par = 4 * robot.n
-    if q.shape[0] * k < 2:
-        raise ValueError("q: too few poses")
-    ident = identifiability(robot, q, full, None, rtol, position_noise, orientation_noise)
-    free = ident.identifiable.ravel().copy()
+    n_dh = 4 * robot.n
+    n_par = n_dh + 6 * len(frames)
+    ident = identifiability(robot, q, full, None, rtol, position_noise, orientation_noise, frames)
+    free = np.array(list(ident.parameters.values()), dtype=bool)
     if fixed is not None:
         fx = np.asarray(fixed, dtype=bool)
         if fx.shape != (robot.n, 4):
             raise ValueError(f"fixed: expected an ({robot.n}, 4) bool array, got {fx.shape}")
-        free &= ~fx.ravel()
+        free[:n_dh] &= ~fx.ravel()
     p = int(free.sum())
     if q.shape[0] * k <= p:
         raise ValueError(f"q: {q.shape[0]} poses give {q.shape[0] * k} equations for {p} identifiable "
                          "parameters; measure more poses")
     wp, wo = 1.0 / position_noise, 1.0 / orientation_noise
 
-    def to_delta(x):
-        d = np.zeros(n_par)
-        d[free] = x
-        return d.reshape(robot.n, 4)
+    def unpack(x):
+        v = np.zeros(n_par)
+        v[free] = x
+        return v[:n_dh].reshape(robot.n, 4), _with_frames(robot, frames, v[n_dh:])
 
     def fun(x):
-        return _residuals(robot, q, M, full, to_delta(x), wp, wo)
+        delta, framed = unpack(x)
+        return _residuals(framed, q, M, full, delta, wp, wo)
 
     def jac(x):
-        return -identification_jacobian(robot, q, full, to_delta(x), position_noise, orientation_noise)[:, free]
+        delta, framed = unpack(x)
+        return -identification_jacobian(framed, q, full, delta, position_noise, orientation_noise, frames)[:, free]
 
     r0 = fun(np.zeros(p))
     res = optimize.least_squares(fun, np.zeros(p), jac=jac, method=method, x_scale="jac", xtol=1e-15,
                                  ftol=1e-15, gtol=1e-15, max_nfev=200)
-    delta = to_delta(res.x)
-    dof = r0.size - p
-    rss = float(res.fun @ res.fun)
-    sigma = math.sqrt(rss / dof)
+    v = np.zeros(n_par)
+    v[free] = res.x
+    sigma = math.sqrt(float(res.fun @ res.fun) / (r0.size - p))
     J = jac(res.x)
     cov_full = np.zeros((n_par, n_par))
+    se = np.full(n_par, np.nan)
     try:
         cov = sigma**2 * np.linalg.inv(J.T @ J)
-        se_free = np.sqrt(np.clip(np.diag(cov), 0, None))
+        se[free] = np.sqrt(np.clip(np.diag(cov), 0, None))
         cov_full[np.ix_(free, free)] = cov
     except np.linalg.LinAlgError:
-        se_free = np.full(p, np.nan)
-    se = np.full(n_par, np.nan)
-    se[free] = se_free
+        pass
 
     def norms(r):
         r = r.reshape(q.shape[0], k)
@@ -417,10 +506,13 @@ def calibrate(
 
     pb, ob = norms(r0)
     pa, oa = norms(res.fun)
+    twists = {f: v[n_dh + 6 * i : n_dh + 6 * i + 6] for i, f in enumerate(frames)}
+    twist_se = {f: se[n_dh + 6 * i : n_dh + 6 * i + 6] for i, f in enumerate(frames)}
     return CalibrationResult(
-        delta=delta, identifiable=free.reshape(robot.n, 4), std_errors=se.reshape(robot.n, 4), covariance=cov_full,
-        identifiability=ident, residual_before=pb, residual_after=pa, rotation_before=ob, rotation_after=oa,
-        sigma=sigma, success=bool(res.success), message=str(res.message), nfev=int(res.nfev),
+        delta=v[:n_dh].reshape(robot.n, 4), identifiable=free[:n_dh].reshape(robot.n, 4),
+        std_errors=se[:n_dh].reshape(robot.n, 4), frames=frames, frame_twists=twists, frame_std_errors=twist_se,
+        covariance=cov_full, identifiability=ident, residual_before=pb, residual_after=pa, rotation_before=ob,
+        rotation_after=oa, sigma=sigma, success=bool(res.success), message=str(res.message), nfev=int(res.nfev),
     )
 
 
@@ -496,12 +588,13 @@ def select_poses(robot: DHRobot, candidates, k: int, full_pose: bool = False, ex
 
 
 def inverse_kinematics(robot: DHRobot, T_target, q0, delta=None, position_only: bool = False,
-                       tol: float = 1e-12, max_iter: int = 100, damping: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+                       tol: float = 1e-12, max_iter: int = 100, damping: float = 1e-9,
+                       max_step: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
     """Damped Newton iterations on the joints, batched over targets: ``fkine(robot, q, delta) → T_target``.
 
     Returns ``(q, error)`` with the final pose error norm per target (m for position-only, else
-    the 6-vector norm with rotation in rad). Starting near the solution (``q0``) keeps it on the
-    same configuration branch.
+    the 6-vector norm with rotation in rad). Steps are bounded by ``max_step`` (rad or m per
+    joint), so a start near the solution (``q0``) stays on its configuration branch.
     """
     q = np.array(robot.check_q(q0), dtype=float)
     T_target = np.asarray(T_target, dtype=float)
@@ -519,8 +612,10 @@ def inverse_kinematics(robot: DHRobot, T_target, q0, delta=None, position_only: 
             break
         J = jacobian(robot, q, delta)[..., :rows, :]
         JJt = J @ np.swapaxes(J, -1, -2) + damping * np.eye(rows)
-        dq = np.swapaxes(J, -1, -2) @ np.linalg.solve(JJt, e[..., None])
-        q = q + dq[..., 0]
+        dq = (np.swapaxes(J, -1, -2) @ np.linalg.solve(JJt, e[..., None]))[..., 0]
+        # a bounded step keeps near-singular targets on the starting configuration branch
+        big = np.abs(dq).max(axis=-1, keepdims=True)
+        q = q + dq * np.minimum(1.0, max_step / np.maximum(big, 1e-300))
     return q, err
 
 
@@ -543,30 +638,40 @@ def compensate(robot: DHRobot, delta, q_target, position_only: bool = False, tol
 
 @dataclasses.dataclass(frozen=True)
 class MirrorResult:
-    """Mirror (trajectory) correction: commands and the measured error after each iteration (m)."""
+    """Mirror (trajectory) correction: the commands, the measured error after each iteration (m),
+    and which targets the nominal model could not re-aim (near a singularity: kept at their last command)."""
 
     q_cmd: np.ndarray
     errors: list
+    unreached: np.ndarray
 
 
 def mirror_compensate(robot: DHRobot, q_target, measure, iterations: int = 3) -> MirrorResult:
     """Re-aim each target by the measured error and repeat: ``p_aim ← p_aim + (p_target − p_measured)``.
 
     ``measure(q) -> (m, 3)`` returns the positions the real robot reaches (a tracker, or a
-    simulation); the nominal model is only used to turn aim points into joint commands.
+    simulation); the nominal model is only used to turn aim points into joint commands. A target
+    whose aim point the nominal inverse kinematics cannot reach keeps its previous command.
     """
     q_target = robot.check_q(q_target)
+    if q_target.ndim != 2:
+        raise ValueError(f"q_target: expected shape (m, {robot.n})")
     T_target = fkine(robot, q_target)
-    P_target = T_target[..., :3, 3]
+    P_target = T_target[:, :3, 3]
     aim = T_target.copy()
     q_cmd = q_target.copy()
+    unreached = np.zeros(q_target.shape[0], dtype=bool)
     errors = []
-    for _ in range(iterations + 1):
+    for it in range(iterations + 1):
         P = np.asarray(measure(q_cmd), dtype=float)
         e = P_target - P
         errors.append(np.linalg.norm(e, axis=-1))
-        if len(errors) > iterations:
+        if it == iterations:
             break
-        aim[..., :3, 3] += e
-        q_cmd, _ = inverse_kinematics(robot, aim, q_cmd, None, position_only=True)
-    return MirrorResult(q_cmd, errors)
+        aim[:, :3, 3] += e
+        q_new, err = inverse_kinematics(robot, aim, q_cmd, None, position_only=True)
+        ok = err < 1e-9
+        q_cmd[ok] = q_new[ok]
+        aim[~ok, :3, 3] -= e[~ok]  # this re-aim was not reachable: undo it
+        unreached |= ~ok
+    return MirrorResult(q_cmd, errors, unreached)

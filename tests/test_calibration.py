@@ -224,3 +224,44 @@ def test_calibrated_pose_covariance_matches_repeated_calibrations(puma_tool):
     emp = np.cov(np.array(tips).T)
     pred = np.mean(covs, axis=0)
     np.testing.assert_allclose(np.sqrt(np.diag(emp)), np.sqrt(np.diag(pred)), rtol=0.35)
+
+
+def test_frame_twist_derivatives_match_finite_differences(puma_tool):
+    robot = puma_tool
+    q = random_poses(robot, 3, 30)
+    G = C._pose_derivatives(robot, q, None, ("base", "tool"))[..., 24:]
+    T0 = kin.fkine(robot, q)
+    h = 1e-7
+    for j in range(12):
+        tw = np.zeros(12)
+        tw[j] = h
+        plus = kin.pose_error(kin.fkine(C._with_frames(robot, ("base", "tool"), tw), q), T0)
+        minus = kin.pose_error(kin.fkine(C._with_frames(robot, ("base", "tool"), -tw), q), T0)
+        np.testing.assert_allclose(G[..., j], (plus - minus) / (2 * h), atol=1e-6)
+
+
+@pytest.mark.parametrize("full_pose", [False, True])
+def test_calibration_with_unknown_base_and_tool(puma_tool, full_pose):
+    """The tracker frame and the tool are off too: estimating them brings the residual to the noise."""
+    robot = puma_tool
+    noise = 1e-5
+    truth_tw = np.array([2e-3, -1e-3, 1.5e-3, 2e-3, -1e-3, 1e-3, 1e-3, 5e-4, -2e-3, 1e-3, 2e-3, -1e-3])
+    real = C._with_frames(robot, ("base", "tool"), truth_tw)
+    delta = kin.sample_deviations(robot, TOL, 1, seed=31)[0]
+    q = random_poses(robot, 120, 32)
+    data = C.simulate_measurements(real, q, TOL, noise, noise, full_pose, seed=33, true_delta=delta)
+    plain = kin.calibrate(robot, data.q, data.measured, noise, noise)
+    res = kin.calibrate(robot, data.q, data.measured, noise, noise, frames=("base", "tool"))
+    rms = np.sqrt(np.mean(res.residual_after**2))
+    assert rms < 2 * noise * np.sqrt(3)
+    assert np.sqrt(np.mean(plain.residual_after**2)) > 3 * rms or full_pose is False
+    assert 0.8 < res.sigma < 1.25
+    assert res.identifiability.rank > plain.identifiability.rank
+    # the identified model predicts held-out poses of the real robot
+    q_test = random_poses(robot, 40, 34)
+    want = kin.fkine(real, q_test, delta)[:, :3, 3]
+    got = kin.fkine(res.robot(robot), q_test)[:, :3, 3]
+    assert np.sqrt(np.mean(np.sum((want - got) ** 2, axis=1))) < 3 * noise * np.sqrt(3)
+    assert "base: shift" in res.summary()
+    with pytest.raises(ValueError, match="frames: expected a subset"):
+        kin.calibrate(robot, data.q, data.measured, frames=("world",))
