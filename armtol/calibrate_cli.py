@@ -136,6 +136,21 @@ def run(args) -> int:
 
         mirror = kin.mirror_compensate(robot, hold.q, measure, iterations=3)
         summary["compensated_model_true_robot"] = _stats(comp)
+        # the same comparison along a joint-space path through four of the held-out targets
+        from kin.trajectory import joint_path
+
+        path = joint_path(hold.q[:4], samples_per_segment=20)
+        p_goal = kin.fkine(robot, path.q)[:, :3, 3]
+        p_raw = kin.fkine(robot, path.q, true_delta)[:, :3, 3] - p_goal
+        p_model = kin.fkine(robot, _compensate(robot, identified, path.q), true_delta)[:, :3, 3] - p_goal
+        p_mirror = kin.mirror_compensate(robot, path.q, measure, iterations=3)
+        ok_path = ~p_mirror.unreached
+        summary["path"] = {
+            "samples": int(path.q.shape[0]),
+            "uncompensated": _stats(p_raw), "model_based": _stats(p_model),
+            "mirror_rms_mm": float(np.sqrt(np.mean(p_mirror.errors[-1][ok_path] ** 2)) * 1e3),
+            "mirror_unreached": int(p_mirror.unreached.sum()),
+        }
         ok = ~mirror.unreached  # targets whose re-aimed points the nominal model could not reach are left out
         summary["mirror_rms_mm_by_iteration"] = [float(np.sqrt(np.mean(e[ok] ** 2)) * 1e3) for e in mirror.errors]
         summary["mirror_unreached"] = int(mirror.unreached.sum())
@@ -156,6 +171,10 @@ def run(args) -> int:
                   "mirror method rms by iteration [mm]: "
                   + ", ".join(f"{v:.4f}" for v in summary["mirror_rms_mm_by_iteration"])
                   + (f" ({summary['mirror_unreached']} target(s) it could not re-aim)" if summary["mirror_unreached"] else ""))
+        if "path" in summary:
+            pth = summary["path"]
+            print(f"along a {pth['samples']}-sample path [mm rms]: uncompensated {pth['uncompensated']['rms_mm']:.4f}, "
+                  f"model-based {pth['model_based']['rms_mm']:.4f}, mirror (3 iterations) {pth['mirror_rms_mm']:.4f}")
         print(f"report: {out / 'report.md'}")
     return 0
 
@@ -226,6 +245,12 @@ def _write_report(out: Path, robot, res, summary, before, after, true_delta) -> 
                "- mirror method, rms by iteration [mm]: "
                + ", ".join(f"{v:.4f}" for v in summary["mirror_rms_mm_by_iteration"])
                + f" (targets it could not re-aim, left out: {summary['mirror_unreached']})"]
+        pth = summary["path"]
+        md += ["", f"Along a {pth['samples']}-sample joint path through four held-out targets [mm]:", "",
+               "| | rms | max |", "|---|---:|---:|",
+               f"| uncompensated | {pth['uncompensated']['rms_mm']:.4f} | {pth['uncompensated']['max_mm']:.4f} |",
+               f"| model-based | {pth['model_based']['rms_mm']:.4f} | {pth['model_based']['max_mm']:.4f} |",
+               f"| mirror, 3 iterations | {pth['mirror_rms_mm']:.4f} | |"]
     md += ["", "## Identified deviations", ""] + rows + ["", "![before and after](before_after.png)", ""]
     (out / "report.md").write_text("\n".join(md), encoding="utf-8")
     (out / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")

@@ -253,3 +253,68 @@ def test_calibration_panel_compensates_the_perturbed_arm(app):
     assert s.errors == 0 and "compensated arm" in s.readout.content
     s.guarded(s._on_clear_calibration)(None)
     assert s.calib is None and not s.comp_links.visible
+
+
+class FakeClient:
+    """Stands in for a browser tab: records downloads."""
+
+    def __init__(self):
+        self.files = {}
+
+    def send_file_download(self, name, content, save_immediately=False):
+        self.files[name] = content
+
+    def add_notification(self, *a, **k):
+        pass
+
+
+def test_exports(app):
+    import csv
+    import io
+    import json
+    import tomllib
+
+    s = app.shared_session
+    client = FakeClient()
+    event = type("E", (), {"client": client})()
+    s.guarded(s._on_export_json)(event)
+    data = json.loads(client.files["armtol-analysis.json"])
+    assert data["accuracy"]["e_g_mm"] == pytest.approx(s.view.accuracy.global_error * 1e3)
+    assert len(data["tolerances_per_link"]) == 6 and data["tolerances_per_link"][0]["a_mm"] == pytest.approx(0.05)
+    s.guarded(s._on_export_robot)(event)
+    assert kin.robot_from_dict(tomllib.loads(client.files["puma560.toml"].decode())) == s.state.robot
+    before = s.errors
+    s.guarded(s._on_export_csv)(event)  # no path yet: a notification, not a crash
+    assert s.errors == before + 1
+    s.guarded(s._on_add_waypoint)(None)
+    s.joint_sliders[1].value = -60.0
+    s.guarded(s._on_add_waypoint)(None)
+    s.guarded(s._on_export_csv)(event)
+    rows = list(csv.DictReader(io.StringIO(client.files["armtol-path-errors.csv"].decode())))
+    assert len(rows) == len(s.path) and float(rows[-1]["eg_mm"]) > 0
+
+
+def test_armtol_serve_prints_its_url_and_stops_on_ctrl_c(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    proc = subprocess.Popen([sys.executable, "-m", "armtol", "serve", "--port", "0"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        url = None
+        t0 = time.time()
+        while time.time() - t0 < 60 and url is None:
+            line = proc.stdout.readline()
+            if line.startswith("open "):
+                url = line.split()[1]
+        assert url and "/" in url.rstrip("/").rsplit(":", 1)[1]
+        with urllib.request.urlopen(url.replace("localhost", "127.0.0.1"), timeout=10) as r:
+            assert r.status == 200
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
