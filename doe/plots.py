@@ -67,8 +67,12 @@ def interactions(fit: FactorialFit, experiment=None):
     plt = _mpl()
     info, ylabel = _axis_info(fit, experiment)
     pairs = list(itertools.combinations(range(len(fit.names)), 2))
-    fig, axes = plt.subplots(1, len(pairs), figsize=(3.4 * len(pairs), 3.3), squeeze=False)
-    for ax, (i, j) in zip(axes[0], pairs, strict=True):
+    cols = min(3, len(pairs))
+    rows = (len(pairs) + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.2 * rows), squeeze=False)
+    for ax in axes.ravel()[len(pairs):]:
+        ax.set_visible(False)
+    for ax, (i, j) in zip(axes.ravel(), pairs, strict=False):
         xi, xj = fit.design[:, i], fit.design[:, j]
         for vj, style in ((-1.0, "o--"), (1.0, "s-")):
             means = [float(fit.y[(xi == vi) & (xj == vj)].mean()) for vi in (-1.0, 1.0)]
@@ -82,7 +86,8 @@ def interactions(fit: FactorialFit, experiment=None):
         ax.set_title(f"{name}  effect {eff:.3g}", fontsize=9)
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel(ylabel, fontsize=8)
+    for r in range(rows):
+        axes[r][0].set_ylabel(ylabel, fontsize=7)
     fig.tight_layout()
     return fig
 
@@ -120,10 +125,12 @@ def half_normal(fit: FactorialFit, alpha: float = 0.05):
     names, e, z = fit.half_normal()
     fig, ax = plt.subplots(figsize=(5.4, 4.2))
     ax.plot(z, e, "o", color="C0")
-    for zi, ei, n in zip(z, e, names, strict=True):
-        ax.annotate(n, (zi, ei), textcoords="offset points", xytext=(4, 2), fontsize=8)
-    if len(names) > 1:
-        ln = fit.lenth(alpha)
+    ln = fit.lenth(alpha) if len(names) > 1 else None
+    # label the effects that stand out (beyond Lenth's margin), or the largest three
+    labelled = [i for i in range(len(names)) if ln is not None and e[i] > ln.me] or list(range(len(names)))[-3:]
+    for i in labelled:
+        ax.annotate(names[i], (z[i], e[i]), textcoords="offset points", xytext=(-4, 4), ha="right", fontsize=8)
+    if ln is not None:
         ax.plot([0, z.max()], [0, z.max() * ln.pse], color="0.5", ls=":", label=f"PSE slope {ln.pse:.3g}")
         ax.axhline(ln.me, color="C3", ls="--", label=f"Lenth ME {ln.me:.3g}")
         ax.legend(fontsize=8)
