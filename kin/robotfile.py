@@ -28,7 +28,9 @@ The format, with units stated in the file (a complete example is ``assets/robots
     [named_poses]                    # optional named joint vectors, in the file's units
     qz = [0, 0, 0, 0, 0, 0]
 
-Files are parsed with :mod:`tomllib` (no code is ever evaluated). Unknown keys, missing fields,
+The same schema can be written in YAML (``.yaml``/``.yml``, read with ``yaml.safe_load``):
+``assets/robots/puma560.yaml`` is the YAML twin of ``puma560.toml``. Files are parsed as plain data
+(no code is ever evaluated, no pickle). Unknown keys, missing fields,
 wrong lengths and non-finite numbers raise :class:`~kin.robot.RobotDefinitionError` naming the field.
 """
 
@@ -189,16 +191,28 @@ def load_robot(path_or_name: str | Path, convention: str | None = None) -> DHRob
         path = ROBOT_DIR / _PRESETS[(lower, conv)]
     else:
         path = Path(path_or_name)
+        if not path.is_file() and not path.is_absolute() and (ROBOT_DIR.parent.parent / path).is_file():
+            path = ROBOT_DIR.parent.parent / path  # "assets/robots/x.toml" from any working folder
         if not path.is_file():
             raise RobotDefinitionError(
                 f"robot: {key!r} is neither a preset ({', '.join(preset_names())}) nor a readable file"
             )
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise RobotDefinitionError(f"{path.name}: not valid TOML: {exc}") from exc
+        text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
         raise RobotDefinitionError(f"{path.name}: not a UTF-8 text file") from exc
+    if path.suffix.lower() in (".yaml", ".yml"):
+        import yaml
+
+        try:
+            data = yaml.safe_load(text)  # plain data only: no tags, no code
+        except yaml.YAMLError as exc:
+            raise RobotDefinitionError(f"{path.name}: not valid YAML: {exc}") from exc
+    else:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise RobotDefinitionError(f"{path.name}: not valid TOML: {exc}") from exc
     robot = robot_from_dict(data, origin=path.name)
     if convention is not None and robot.convention != convention:
         raise RobotDefinitionError(f"convention: {path.name} is {robot.convention!r}, not {convention!r}")
@@ -210,45 +224,61 @@ def puma560(convention: str = "modified") -> DHRobot:
     return load_robot("puma560", convention=convention)
 
 
-def _fmt(x: float) -> str:
-    return repr(float(round(x, 12)))
+def _clean(x: float) -> float:
+    return float(round(float(x), 12)) + 0.0  # + 0.0 turns -0.0 into 0.0
 
 
-def robot_to_toml(robot: DHRobot) -> str:
-    """The robot as a robot file (mm and degrees); :func:`robot_from_dict` reads it back."""
+def robot_to_dict(robot: DHRobot) -> dict:
+    """The robot in the robot-file schema (mm and degrees): what :func:`robot_from_dict` reads."""
     lu, au = 1e3, 180.0 / math.pi
-    out = [
-        f'format = "{FORMAT}"',
-        f"name = {json.dumps(robot.name)}",
-        f'convention = "{robot.convention}"',
-    ]
+    data: dict = {"format": FORMAT, "name": robot.name, "convention": robot.convention}
     if robot.description:
-        out.append('description = """' + robot.description.replace('"""', "'''") + '"""')
-    out += ["", "[units]", 'length = "mm"', 'angle = "deg"']
+        data["description"] = robot.description
+    data["units"] = {"length": "mm", "angle": "deg"}
+    links = []
     for i in range(robot.n):
         jt = robot.joint_types[i]
-        out += [
-            "",
-            "[[links]]",
-            f"alpha = {_fmt(robot.alpha[i] * au)}",
-            f"a = {_fmt(robot.a[i] * lu)}",
-            f"theta = {_fmt(robot.theta[i] * au)}",
-            f"d = {_fmt(robot.d[i] * lu)}",
-            f'type = "{jt}"',
-        ]
+        link = {"alpha": _clean(robot.alpha[i] * au), "a": _clean(robot.a[i] * lu),
+                "theta": _clean(robot.theta[i] * au), "d": _clean(robot.d[i] * lu), "type": jt}
         if robot.qlim is not None:
             u = au if jt == "R" else lu
-            out.append(f"qlim = [{_fmt(robot.qlim[i, 0] * u)}, {_fmt(robot.qlim[i, 1] * u)}]")
+            link["qlim"] = [_clean(robot.qlim[i, 0] * u), _clean(robot.qlim[i, 1] * u)]
+        links.append(link)
+    data["links"] = links
     for key in ("base", "tool"):
         T = getattr(robot, key)
         if not np.allclose(T, np.eye(4)):
-            rpy = Rotation.from_matrix(T[:3, :3]).as_euler("xyz") * au
-            xyz = T[:3, 3] * lu
-            out += ["", f"[{key}]", f"xyz = [{', '.join(_fmt(v) for v in xyz)}]",
-                    f"rpy = [{', '.join(_fmt(v) for v in rpy)}]"]
+            data[key] = {"xyz": [_clean(v) for v in T[:3, 3] * lu],
+                         "rpy": [_clean(v) for v in Rotation.from_matrix(T[:3, :3]).as_euler("xyz") * au]}
     if robot.named_poses:
         q_unit = np.where(robot.is_revolute, au, lu)
-        out += ["", "[named_poses]"]
-        for k, v in robot.named_poses.items():
-            out.append(f"{json.dumps(k)} = [{', '.join(_fmt(x) for x in v * q_unit)}]")
+        data["named_poses"] = {k: [_clean(x) for x in v * q_unit] for k, v in robot.named_poses.items()}
+    return data
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(v)
+
+
+def robot_to_toml(robot: DHRobot) -> str:
+    """The robot as a TOML robot file (mm and degrees)."""
+    data = robot_to_dict(robot)
+    out = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict | list)]
+    tables = {k: v for k, v in data.items() if isinstance(v, dict)}
+    out += ["", "[units]"] + [f"{k} = {_toml_value(v)}" for k, v in tables.pop("units").items()]
+    for link in data["links"]:
+        out += ["", "[[links]]"] + [f"{k} = {_toml_value(v)}" for k, v in link.items()]
+    for key, table in tables.items():
+        out += ["", f"[{key}]"] + [f"{json.dumps(k)} = {_toml_value(v)}" for k, v in table.items()]
     return "\n".join(out) + "\n"
+
+
+def robot_to_yaml(robot: DHRobot) -> str:
+    """The robot as a YAML robot file (the same schema as the TOML one)."""
+    import yaml
+
+    return yaml.safe_dump(robot_to_dict(robot), sort_keys=False, allow_unicode=True)

@@ -200,3 +200,25 @@ def test_missing_file_and_binary_file(tmp_path):
     p.write_bytes(b"\xff\xfe\x00\x01")
     with pytest.raises(RobotDefinitionError):
         kin.load_robot(p)
+
+
+def test_yaml_twin_of_the_puma_file_is_the_same_robot():
+    from kin.robotfile import ROBOT_DIR
+
+    assert kin.load_robot(ROBOT_DIR / "puma560.yaml") == kin.load_robot("puma560")
+    assert kin.load_robot("assets/robots/puma560.yaml") == kin.puma560()
+
+
+def test_yaml_files_are_plain_data(tmp_path):
+    p = tmp_path / "r.yaml"
+    p.write_text(kin.robotfile.robot_to_yaml(kin.load_robot("ur5")))
+    assert kin.load_robot(p) == kin.load_robot("ur5")
+    p.write_text("!!python/object/apply:os.system ['echo hacked']\n")
+    with pytest.raises(RobotDefinitionError, match="not valid YAML"):
+        kin.load_robot(p)
+    p.write_text("name: [unclosed\n")
+    with pytest.raises(RobotDefinitionError, match="not valid YAML"):
+        kin.load_robot(p)
+    p.write_text("- just\n- a list\n")
+    with pytest.raises(RobotDefinitionError, match="expected a table at top level"):
+        kin.load_robot(p)
