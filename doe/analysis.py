@@ -163,8 +163,10 @@ class FactorialFit:
 
     Aligned arrays (one entry per term, the mean first): ``coefficients`` (the seed's a_i),
     ``effects`` (2 a_i; NaN for the mean), ``se`` (S_i), ``t_values`` (|a_i|/S_i), ``p_values``.
-    ``t_values``/``p_values`` are NaN when there is no usable error estimate
-    (:attr:`error_estimate` says why).
+    They are computed whenever ν > 0 (NaN when ν = 0). When there is no usable error estimate
+    (:attr:`error_estimate` says why: round-off residuals, or a deterministic response whose
+    residuals are lack of fit) they measure that, not significance: :meth:`significant` is then
+    all False, :meth:`confidence_intervals` NaN, and :meth:`summary` does not print them.
     """
 
     design: np.ndarray
@@ -357,8 +359,9 @@ def _fit(
         else:
             status = "ok"
     se = np.sqrt(np.diag(xtx_inv) * s2)  # NaN when ν = 0
-    if status == "ok":
-        tv = np.abs(coef) / se
+    if dof > 0:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tv = np.abs(coef) / se
         pv = 2 * stats.t.sf(tv, dof)
     else:
         tv = pv = np.full(p, np.nan)

@@ -129,9 +129,9 @@ def test_seed_table5_as_printed_reproduces_table6_on_the_right_labels():
     # one residual degree of freedom, and it is round-off: no t-test is offered
     assert f.dof == 1 and not f.has_error_estimate
     assert "round-off" in f.error_estimate
-    assert np.all(np.isnan(f.t_values)) and not f.significant().any()
+    assert np.all(f.t_values[[0, 2, 3, 6]] > 1e6) and not f.significant().any()  # round-off "t-values"
     assert np.all(np.isnan(f.confidence_intervals()))
-    assert "NO ERROR ESTIMATE" in f.summary()
+    assert "NO ERROR ESTIMATE" in f.summary() and "t_crit" not in f.summary()
 
 
 def test_saturated_fit_says_no_dof():
