@@ -35,27 +35,34 @@ def slider_latency(app: ArmtolServer, mc_samples: int, moves: int = 60) -> tuple
     return statistics.median(totals), totals[int(0.95 * len(totals)) - 1], statistics.median(kin_part)
 
 
-def page_load(app: ArmtolServer) -> tuple[float, float]:
+def page_load(app: ArmtolServer, trials: int = 3) -> tuple[float, float, bool]:
+    """Median seconds from navigation to the readout, and to the first frame drawn after it.
+
+    The scene's nodes are sent before the readout's final text, so the first animation frame after
+    the readout appears draws the arm; a screenshot afterwards checks that it really is there.
+    """
     import io
 
     import matplotlib.image
     from playwright.sync_api import sync_playwright
 
+    two_frames = "() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))"
+    readouts, frames, drawn = [], [], True
     with sync_playwright() as p:
         b = p.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS)
-        page = b.new_page(viewport={"width": 1400, "height": 900})
-        t0 = time.perf_counter()
-        page.goto(app.url)
-        page.get_by_text("e_g [mm]").first.wait_for(timeout=60000)
-        t_readout = time.perf_counter() - t0
-        while time.perf_counter() - t0 < 60:
+        for _ in range(trials):
+            page = b.new_page(viewport={"width": 1400, "height": 900})
+            t0 = time.perf_counter()
+            page.goto(app.url)
+            page.get_by_text("e_g [mm]").first.wait_for(timeout=60000)
+            readouts.append(time.perf_counter() - t0)
+            page.evaluate(two_frames)
+            frames.append(time.perf_counter() - t0)
             img = matplotlib.image.imread(io.BytesIO(page.screenshot()))[..., :3]
-            scene = img[:, : int(img.shape[1] * 0.68)]
-            if (scene.sum(-1) < 2.0).mean() > 0.01:
-                break
-        t_frame = time.perf_counter() - t0
+            drawn &= bool((img[:, : int(img.shape[1] * 0.68)].sum(-1) < 2.0).mean() > 0.01)
+            page.close()
         b.close()
-    return t_readout, t_frame
+    return statistics.median(readouts), statistics.median(frames), drawn
 
 
 def main(argv=None) -> int:
@@ -77,11 +84,11 @@ def main(argv=None) -> int:
     if not args.no_browser and os.path.exists("/usr/bin/chromium"):
         app = ArmtolServer(kin.puma560(), port=0)
         try:
-            t_readout, t_frame = page_load(app)
+            t_readout, t_frame, drawn = page_load(app)
         finally:
             app.stop()
-        print(f"page load, headless Chromium (software WebGL): readout shown {t_readout:.2f} s, "
-              f"arm rendered {t_frame:.2f} s (target <= 3 s)")
+        print(f"page load, headless Chromium (software WebGL), median of 3: readout shown {t_readout:.2f} s, "
+              f"first frame with the arm {t_frame:.2f} s (target <= 3 s){'' if drawn else ' -- ARM NOT DRAWN'}")
     return 0
 
 
