@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import kin
+from viz.server import ArmtolServer
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -159,3 +160,24 @@ def test_token_less_url_is_refused_in_the_browser(browser, app):
     assert response.status == 403
     assert "access token" in page.content()
     page.close()
+
+
+def test_teacher_mode_shares_one_state(browser):
+    app = ArmtolServer(kin.puma560(), host="127.0.0.1", port=0, shared=True)
+    try:
+        page_a, _ = open_viewer(browser, app)
+        page_b, _ = open_viewer(browser, app)
+        before = readout_eg(page_b)
+        page_a.get_by_role("tab", name="Tolerances").click()
+        fid = page_a.locator("label", has_text="Δd [mm]").first.get_attribute("for")
+        box = page_a.locator(f'[id="{fid}"]')
+        box.fill("0.4")
+        box.press("Enter")
+        wait_for(lambda: readout_eg(page_b)[0] > before[0] + 0.3, what="the other tab to follow")
+        st = app.shared_session.state
+        want = kin.worst_case(st.robot, st.q, kin.Tolerances.from_array(st.bounds)).global_error * 1e3
+        assert readout_eg(page_b)[0] == pytest.approx(want, abs=1e-4)
+        page_a.close()
+        page_b.close()
+    finally:
+        app.stop()
