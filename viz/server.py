@@ -104,12 +104,6 @@ class ArmtolServer:
         if session is not None:
             session.close()
 
-    def session_for(self, client_id: int) -> Session | None:
-        if self.shared_session is not None:
-            return self.shared_session
-        with self._lock:
-            return self.sessions.get(client_id)
-
     def stop(self) -> None:
         for s in list(self.sessions.values()):
             s.close()
