@@ -47,14 +47,6 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _random_poses(robot: kin.DHRobot, m: int, rng: np.random.Generator) -> np.ndarray:
-    if robot.qlim is not None:
-        lo, hi = robot.qlim[:, 0], robot.qlim[:, 1]
-        lo, hi = np.maximum(lo, -np.pi), np.minimum(hi, np.pi)
-        return rng.uniform(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo), (m, robot.n))
-    return rng.uniform(-np.pi, np.pi, (m, robot.n))
-
-
 def _well_conditioned(robot: kin.DHRobot, q: np.ndarray, ratio: float = 0.02) -> np.ndarray:
     """Poses whose position Jacobian keeps σ_min / σ_max above ``ratio`` (away from singularities)."""
     s = np.linalg.svd(kin.jacobian(robot, q)[:, :3], compute_uv=False)
@@ -97,15 +89,15 @@ def run(args) -> int:
         if tol.is_zero():
             tol = kin.Tolerances.from_mm_deg(a=0.5, d=0.5, alpha=0.05, theta=0.05)
         if args.select_from:
-            cand = _random_poses(robot, max(args.select_from, args.poses), rng)
+            cand = C.random_poses(robot, max(args.select_from, args.poses), rng)
             q_train = cand[C.select_poses(robot, cand, args.poses, args.full_pose, position_noise=pn,
                                           orientation_noise=on)]
         else:
-            q_train = _random_poses(robot, args.poses, rng)
+            q_train = C.random_poses(robot, args.poses, rng)
         train = C.simulate_measurements(robot, q_train, tol, pn, on, args.full_pose, rng)
         true_delta = train.true_delta
         # held-out targets away from singularities, where a compensation can be judged at all
-        q_hold = _well_conditioned(robot, _random_poses(robot, 4 * args.holdout, rng))[: args.holdout]
+        q_hold = _well_conditioned(robot, C.random_poses(robot, 4 * args.holdout, rng))[: args.holdout]
         hold = C.simulate_measurements(robot, q_hold, tol, pn, on, False, rng, true_delta=true_delta)
     frames = tuple(f for f, on_ in (("base", args.estimate_base), ("tool", args.estimate_tool)) if on_)
     res = kin.calibrate(robot, train.q, train.measured, position_noise=pn, orientation_noise=on, frames=frames)

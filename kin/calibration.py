@@ -151,6 +151,15 @@ def load_measurements(path: str | Path, robot: DHRobot) -> Measurements:
     return Measurements(q, T)
 
 
+def random_poses(robot: DHRobot, m: int, seed: int | np.random.Generator | None = 0, margin: float = 0.1) -> np.ndarray:
+    """``(m, n)`` joint vectors drawn uniformly inside the joint limits (±π where there are none, and at
+    most ±π), leaving ``margin`` of each range free at both ends."""
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    lim = robot.qlim if robot.qlim is not None else np.tile([-np.pi, np.pi], (robot.n, 1))
+    lo, hi = np.maximum(lim[:, 0], -np.pi), np.minimum(lim[:, 1], np.pi)
+    return rng.uniform(lo + margin * (hi - lo), hi - margin * (hi - lo), (m, robot.n))
+
+
 def save_measurements(path: str | Path, robot: DHRobot, data: Measurements) -> Path:
     """Write measurements in the CSV format of :func:`load_measurements`."""
     path = Path(path)

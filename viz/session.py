@@ -583,8 +583,7 @@ class Session:
             raise ValueError(f"samples per segment: expected at least 2, got {k}")
         self.path = joint_path(np.array(self.waypoints), samples_per_segment=k, profile="quintic")
         self.path_md.content = f"{m} waypoints, {len(self.path)} samples (quintic rest-to-rest segments)."
-        self._draw_path()
-        self._refresh_path_plot()
+        self._refresh_path_plot()  # draws the path too
 
     def _draw_path(self) -> None:
         if self.path_line is not None:
@@ -759,9 +758,7 @@ class Session:
         if not (10 <= m <= 500) or not (noise > 0):
             raise ValueError("calibration: 10 to 500 poses and a positive tracker noise, please")
         rng = np.random.default_rng(st.seed)
-        lim = robot.qlim if robot.qlim is not None else np.tile([-np.pi, np.pi], (robot.n, 1))
-        lo, hi = np.maximum(lim[:, 0], -np.pi), np.minimum(lim[:, 1], np.pi)
-        q = rng.uniform(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo), (m + 30, robot.n))
+        q = C.random_poses(robot, m + 30, rng)
         true_delta = st.delta.copy()
         data = C.simulate_measurements(robot, q[:m], kin.Tolerances(), noise, noise, bool(self.cal_full.value), rng,
                                        true_delta=true_delta)
