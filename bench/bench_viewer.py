@@ -24,11 +24,14 @@ ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-net
 
 def slider_latency(app: ArmtolServer, mc_samples: int, moves: int = 60) -> tuple[float, float, float]:
     s = app.shared_session
-    s.mc_input.value = mc_samples
+    s.panels["tolerances"].mc_input.value = mc_samples
+    s.wait_idle()
+    slider = s.panels["arm"].joint_sliders[0]
     totals, kin_part = [], []
     for i in range(moves):
         t = time.perf_counter()
-        s.joint_sliders[0].value = float(-30 + i % 60)  # runs the real callback: compute + scene + readout
+        slider.value = float(-30 + i % 60)  # the real callback, then the session's worker: compute + scene + readout
+        s.wait_idle()
         totals.append(time.perf_counter() - t)
         kin_part.append(s.view.seconds)
     totals.sort()
@@ -74,7 +77,7 @@ def main(argv=None) -> int:
         slider_latency(app, 0, moves=5)  # warm up compiled kernels
         fo = slider_latency(app, 0)
         mc = slider_latency(app, 2000)
-        app.shared_session.mc_input.value = 0
+        app.shared_session.panels["tolerances"].mc_input.value = 0
         print("viewer server work per slider move (PUMA 560, one session)")
         print(f"{'overlays':<28}{'median ms':>10}{'p95 ms':>9}{'of which kin ms':>17}   target")
         print(f"{'first order':<28}{fo[0] * 1e3:>10.1f}{fo[1] * 1e3:>9.1f}{fo[2] * 1e3:>17.1f}   <= 30 ms")

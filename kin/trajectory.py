@@ -120,10 +120,12 @@ def path_errors(
     tol: Tolerances,
     confidence: float = 0.95,
     distribution: str = "uniform",
+    k_sigma: float = 3.0,
 ) -> PathErrors:
-    """First-order errors along a path (or any ``(T, n)`` array of joint vectors)."""
+    """First-order errors along a path (or any ``(T, n)`` array of joint vectors); ``distribution``
+    and ``k_sigma`` as in :func:`kin.covariance`."""
     q = path.q if isinstance(path, JointPath) else robot.check_q(path)
-    cov = covariance(robot, q, tol, distribution)[..., :3, :3]
+    cov = covariance(robot, q, tol, distribution, k_sigma)[..., :3, :3]
     return PathErrors(
         position=fkine(robot, q)[..., :3, 3],
         accuracy=worst_case(robot, q, tol),

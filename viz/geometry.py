@@ -143,3 +143,47 @@ def floor_height(robot: kin.DHRobot) -> float:
         sk = skeleton(robot, q)
         zs += [float(sk.starts[:, 2].min()), float(sk.ends[:, 2].min())]
     return min(zs) - 0.03 * robot_scale(robot)
+
+
+def ellipsoid_pose(axes: np.ndarray) -> np.ndarray:
+    """``(..., 4)`` wxyz orientation of an ellipsoid whose principal directions are the columns of
+    ``axes (..., 3, 3)`` (made right-handed first: eigenvector signs are arbitrary)."""
+    R = np.array(axes, dtype=float)
+    flip = np.linalg.det(R) < 0
+    R[flip, :, 2] *= -1
+    return quat_from_matrix(R)
+
+
+def exaggerate_frames(perturbed: np.ndarray, nominal: np.ndarray, factor: float) -> np.ndarray:
+    """``(..., 4, 4)`` frames whose deviation from ``nominal`` is ``perturbed``'s scaled by ``factor``:
+    origin ``p0 + k (p1 − p0)``, rotation ``R0 · exp(k · log(R0ᵀ R1))``."""
+    from scipy.spatial.transform import Rotation
+
+    P, N = np.asarray(perturbed, dtype=float), np.asarray(nominal, dtype=float)
+    out = N.copy()
+    out[..., :3, 3] = N[..., :3, 3] + factor * (P[..., :3, 3] - N[..., :3, 3])
+    rel = np.swapaxes(N[..., :3, :3], -1, -2) @ P[..., :3, :3]
+    rv = Rotation.from_matrix(rel.reshape(-1, 3, 3)).as_rotvec() * factor
+    out[..., :3, :3] = N[..., :3, :3] @ Rotation.from_rotvec(rv).as_matrix().reshape(rel.shape)
+    return out
+
+
+def box_edges(center: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """``(12, 2, 3)`` the edges of the axis-aligned box ``center ± half`` (no face diagonals)."""
+    c = np.asarray(center, dtype=float)
+    h = np.asarray(half, dtype=float)
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+    edges = [(i, j) for i in range(8) for j in range(i + 1, 8) if np.abs(corners[i] - corners[j]).sum() == 2]
+    pts = c + corners * h
+    return np.array([[pts[i], pts[j]] for i, j in edges])
+
+
+def ellipse_rings(center: np.ndarray, radii: np.ndarray, axes: np.ndarray, n: int = 48) -> np.ndarray:
+    """``(3 n, 2, 3)`` line segments of an ellipsoid's three principal sections (its outline)."""
+    t = np.linspace(0.0, 2 * np.pi, n + 1)
+    c, s = np.cos(t), np.sin(t)
+    segs = []
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        pts = center + (c[:, None] * radii[i] * axes[:, i] + s[:, None] * radii[j] * axes[:, j])
+        segs.append(np.stack([pts[:-1], pts[1:]], axis=1))
+    return np.concatenate(segs)

@@ -14,8 +14,10 @@ import viser
 
 import kin
 
+from .guard import install_update_guard
 from .security import guarded_websockets, new_token
 from .session import Session
+from .worker import ComputePool
 
 log = logging.getLogger("armtol.viz")
 
@@ -32,6 +34,9 @@ def _is_loopback(host: str) -> bool:
 class ArmtolServer:
     """A running viewer.
 
+    Sessions do their heavy work on one :class:`~viz.worker.ComputePool` of ``compute_threads``
+    threads, shared fairly between them (see :mod:`viz.session`).
+
     Args:
         robot: the robot every new session starts with.
         host, port: where to bind (viser moves to the next free port if ``port`` is busy: read
@@ -41,7 +46,7 @@ class ArmtolServer:
     """
 
     def __init__(self, robot: kin.DHRobot, host: str = "127.0.0.1", port: int = 8080, shared: bool = False,
-                 token: bool | str | None = True) -> None:
+                 token: bool | str | None = True, compute_threads: int = 2) -> None:
         self.robot = robot
         self.host = host
         self.shared = shared
@@ -56,10 +61,14 @@ class ArmtolServer:
         self.server.gui.set_panel_label("armtol")
         self.sessions: dict[int, Session] = {}
         self._lock = threading.Lock()
+        self.pool = ComputePool(compute_threads)
         self.shared_session: Session | None = None
         if shared:
             self.shared_session = Session(self.server.gui, self.server.scene, robot, notify=self._notify_shared,
-                                          label="shared")
+                                          label="shared", pool=self.pool, shared=True,
+                                          clients=lambda: list(self.server.get_clients().values()))
+            install_update_guard(self.server.gui, lambda cid, h, why: self.shared_session.refuse_type(
+                self.server.get_clients().get(cid), h, why))
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
 
@@ -87,7 +96,8 @@ class ArmtolServer:
                 (c or client).add_notification(title, body, color=color, **kw)
 
             session = Session(client.gui, client.scene, self.robot, notify=notify, seed=client.client_id,
-                              label=f"client {client.client_id}")
+                              label=f"client {client.client_id}", pool=self.pool, clients=lambda: [client])
+            install_update_guard(client.gui, lambda cid, h, why: session.refuse_type(client, h, why))
             session.set_camera(client)
             with self._lock:
                 self.sessions[client.client_id] = session
@@ -110,6 +120,7 @@ class ArmtolServer:
         if self.shared_session is not None:
             self.shared_session.close()
         self.server.stop()
+        self.pool.shutdown()
 
 
 def serve(args) -> int:

@@ -1,0 +1,361 @@
+"""Drawing a :class:`viz.model.View` into a viser scene: arm bodies, overlays, labels, path, legend colours.
+
+Nothing here computes kinematics: every position comes from the view (that is, from :mod:`kin`).
+One :class:`SceneDrawer` per session draws on that session's scene API. Layers (keys of
+:data:`viz.model.LAYERS`) are switched on and off together with their labels.
+
+Arm bodies: the PUMA 560 is drawn from its real meshes (:mod:`viz.meshes`) when the robot is one;
+any other robot gets bodies generated from its DH geometry (:mod:`viz.geometry`). The perturbed
+(ghost) and calibrated arms are the same bodies on their own frames, exaggerated about the nominal
+arm by the view's factor.
+
+Overlays pass inside the arm's housings, where a surface would be hidden: the ellipsoid is drawn
+translucent *and* with its three principal sections as screen-width lines, the box as its 12 edges,
+and the labels without depth test, so each stays readable from any side.
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+import numpy as np
+
+import kin
+
+from . import geometry
+from .model import View
+
+# Colours: distinct from each other and from the grey arm, also on a washed-out projector.
+NOMINAL_RGB = (176, 182, 194)
+NOMINAL_JOINT_RGB = (96, 104, 120)
+GHOST_RGB = (255, 115, 0)
+ELLIPSOID_RGB = (214, 24, 56)
+BOX_RGB = (25, 60, 210)
+CLOUD_RGB = (25, 25, 25)
+PATH_RGB = (135, 50, 205)
+CALIBRATED_RGB = (16, 160, 70)
+FRAME_RGB = ((220, 40, 40), (30, 160, 40), (40, 80, 230))
+
+LAYER_COLOURS = {
+    "nominal": NOMINAL_RGB, "ghost": GHOST_RGB, "ellipsoid": ELLIPSOID_RGB, "box": BOX_RGB,
+    "cloud": CLOUD_RGB, "path": PATH_RGB, "calibrated": CALIBRATED_RGB, "frames": FRAME_RGB[0],
+}
+
+
+def _hex(rgb) -> str:
+    return "#" + "".join(f"{int(c):02x}" for c in rgb)
+
+
+class _CylinderArm:
+    """DH-generated bodies: links and joint housings as two batched meshes."""
+
+    def __init__(self, scene, name: str, robot: kin.DHRobot, sk: geometry.Skeleton, link_rgb, joint_rgb,
+                 opacity: float | None, grow: float = 1.0) -> None:
+        size = geometry.robot_scale(robot)
+        self.r_link, self.r_joint, self.l_joint = 0.018 * size * grow, 0.03 * size * grow, 0.075 * size
+        cv, cf = geometry.unit_cylinder()
+        jv, jf = geometry.unit_joint()
+
+        def batched(path, verts, faces, inst, rgb):
+            pos, wxyz, scl = inst
+            return scene.add_batched_meshes_simple(path, verts, faces, batched_wxyzs=wxyz, batched_positions=pos,
+                                                   batched_scales=scl, batched_colors=rgb, opacity=opacity,
+                                                   lod="off", cast_shadow=False, receive_shadow=False)
+
+        self.links = batched(f"{name}/links", cv, cf, geometry.segment_instances(sk, self.r_link), link_rgb)
+        self.joints = batched(f"{name}/joints", jv, jf, geometry.joint_instances(sk, self.r_joint, self.l_joint),
+                              joint_rgb)
+        self.nodes = [self.links, self.joints]
+
+    def update(self, sk: geometry.Skeleton, frames: np.ndarray) -> None:
+        self.links.batched_positions, self.links.batched_wxyzs, self.links.batched_scales = \
+            geometry.segment_instances(sk, self.r_link)
+        self.joints.batched_positions, self.joints.batched_wxyzs, self.joints.batched_scales = \
+            geometry.joint_instances(sk, self.r_joint, self.l_joint)
+
+
+class _MeshArm:
+    """The robot's own link meshes, one scene node each, placed on the given link frames."""
+
+    def __init__(self, scene, name: str, meshes, frames: np.ndarray, rgb, opacity: float | None) -> None:
+        from . import meshes as M
+
+        self._M = M
+        self.meshes = meshes
+        poses = M.mesh_poses(meshes, frames)
+        self.nodes = []
+        for i, (v, f) in enumerate(zip(meshes.vertices, meshes.faces, strict=True)):
+            self.nodes.append(scene.add_mesh_simple(
+                f"{name}/link{i}", v, f, color=rgb, opacity=opacity, cast_shadow=False, receive_shadow=False,
+                position=poses[i, :3, 3], wxyz=geometry.quat_from_matrix(poses[i, :3, :3])))
+
+    def update(self, sk: geometry.Skeleton, frames: np.ndarray) -> None:
+        poses = self._M.mesh_poses(self.meshes, frames)
+        wxyz = geometry.quat_from_matrix(poses[:, :3, :3])
+        for node, T, q in zip(self.nodes, poses, wxyz, strict=True):
+            node.position, node.wxyz = T[:3, 3], q
+
+
+def _arm_meshes(robot: kin.DHRobot):
+    try:
+        from . import meshes
+    except ImportError:  # meshes are optional for other robots; the PUMA ones come with rtb-data
+        return None
+    return meshes.arm_meshes(robot)
+
+
+class SceneDrawer:
+    """One session's scene: build with a robot, then :meth:`draw` views and :meth:`draw_path` paths."""
+
+    def __init__(self, scene, robot: kin.DHRobot, q: np.ndarray) -> None:
+        self.scene = scene
+        self._arm_nodes: list = []
+        self.path_line = self.path_balls = None
+        self.cloud = None
+        self.frames_node = None
+        self.frame_labels: list = []
+        self._build_static()
+        self.set_robot(robot, q)
+
+    # -- building ----------------------------------------------------------------------------------
+    def _build_static(self) -> None:
+        s = self.scene
+        s.set_up_direction("+z")
+        # without the (slow) environment map the default lights alone leave metal-like materials dark
+        s.add_light_hemisphere("/armtol/light/sky", sky_color=(255, 255, 255), ground_color=(90, 90, 100),
+                               intensity=1.2)
+        s.add_light_directional("/armtol/light/sun", intensity=1.6, position=(2.0, -3.0, 4.0))
+        self.ellipsoid = s.add_icosphere("/armtol/overlay/ellipsoid", radius=1.0, color=ELLIPSOID_RGB,
+                                         subdivisions=3, opacity=0.45, cast_shadow=False)
+        self.ellipsoid_rings = None
+        self.box = None
+        self.calib_ellipsoid = s.add_icosphere("/armtol/overlay/calibrated", radius=1.0, color=CALIBRATED_RGB,
+                                               subdivisions=3, opacity=0.5, cast_shadow=False, visible=False)
+        self.calib_rings = None
+        # one label for the picture, up and left of the overlays (the panel is on the right), one
+        # line per visible overlay saying which number it is
+        self.label = s.add_label("/armtol/label", "", anchor="bottom-right", font_screen_scale=0.9, depth_test=False)
+        self.right = np.array([1.0, 0.0, 0.0])
+
+    def set_robot(self, robot: kin.DHRobot, q: np.ndarray) -> None:
+        """(Re)build everything that depends on the robot: floor, world axes, arm bodies."""
+        for node in self._arm_nodes:
+            node.remove()
+        self._arm_nodes = []
+        for lab in self.frame_labels:
+            lab.remove()
+        self.frame_labels = []
+        if self.frames_node is not None:
+            self.frames_node.remove()
+            self.frames_node = None
+        self.robot = robot
+        s = self.scene
+        size = self.size = geometry.robot_scale(robot)
+        floor = geometry.floor_height(robot)
+        cell = 0.1 if size > 0.5 else 0.05
+        self._arm_nodes.append(s.add_grid("/armtol/floor", width=3 * size, height=3 * size, cell_size=cell,
+                                          section_size=5 * cell, position=(0.0, 0.0, floor)))
+        edge = 1.5 * size
+        self._arm_nodes.append(s.add_label("/armtol/scale_label", f"grid: {cell * 1e3:.0f} mm squares",
+                                           position=(edge * 0.9, -edge * 0.9, floor), font_screen_scale=0.7,
+                                           anchor="bottom-left"))
+        axis_len = 0.25 * size
+        self._arm_nodes.append(s.add_frame("/armtol/world", axes_length=axis_len, axes_radius=0.006 * size,
+                                           position=(0.0, 0.0, floor)))
+        for i, letter in enumerate("XYZ"):
+            p = np.array([0.0, 0.0, floor])
+            p[i] += 1.12 * axis_len
+            self._arm_nodes.append(s.add_label(f"/armtol/world_label/{letter}", letter, position=p,
+                                               font_screen_scale=0.9, anchor="center-center"))
+        base = robot.base[:3, 3]
+        self.meshes = _arm_meshes(robot)
+        nom = geometry.skeleton(robot, q)
+        if self.meshes is None:
+            ped_h = max(base[2] - floor, 1e-3)
+            cv, cf = geometry.unit_cylinder()
+            r = 0.048 * size
+            self._arm_nodes.append(s.add_mesh_simple("/armtol/pedestal", cv, cf, color=(150, 150, 155),
+                                                     scale=(r, r, ped_h), position=(base[0], base[1], floor)))
+            self.nominal = _CylinderArm(s, "/armtol/nominal", robot, nom, NOMINAL_RGB, NOMINAL_JOINT_RGB, None)
+            # thinner than the nominal arm: inside it where they coincide, showing where it deviates
+            self.ghost = _CylinderArm(s, "/armtol/ghost", robot, nom, GHOST_RGB, GHOST_RGB, None, grow=0.8)
+            self.calibrated = _CylinderArm(s, "/armtol/calibrated", robot, nom, CALIBRATED_RGB, CALIBRATED_RGB,
+                                           0.55, grow=1.1)
+        else:
+            self.nominal = _MeshArm(s, "/armtol/nominal", self.meshes, nom.frames, NOMINAL_RGB, None)
+            self.ghost = _MeshArm(s, "/armtol/ghost", self.meshes, nom.frames, GHOST_RGB, 0.5)
+            self.calibrated = _MeshArm(s, "/armtol/calibrated", self.meshes, nom.frames, CALIBRATED_RGB, 0.5)
+        self.tool_ball = s.add_icosphere("/armtol/nominal/tool", radius=0.008 * size, color=(30, 30, 30))
+        self._arm_nodes += [*self.nominal.nodes, *self.ghost.nodes, *self.calibrated.nodes, self.tool_ball]
+        for node in self.calibrated.nodes:
+            node.visible = False
+
+    # -- drawing -----------------------------------------------------------------------------------
+    def atomic(self):
+        """Batch one update's scene messages where the API allows it."""
+        atomic = getattr(self.scene, "atomic", None)
+        return atomic() if callable(atomic) else contextlib.nullcontext()
+
+    def draw(self, view: View, layers: dict) -> None:
+        """Draw ``view`` with the given layer visibility (keys of :data:`viz.model.LAYERS`)."""
+        k = view.exaggeration
+        tool = view.tool
+        cur = view.current
+        with self.atomic():
+            self.nominal.update(view.nominal, view.nominal.frames)
+            for node in self.nominal.nodes:
+                node.visible = bool(layers.get("nominal", True))
+            ghost_frames = geometry.exaggerate_frames(view.ghost_raw.frames, view.nominal.frames, k)
+            self.ghost.update(view.ghost, ghost_frames)
+            show_ghost = bool(layers.get("ghost"))
+            for node in self.ghost.nodes:
+                node.visible = show_ghost
+            self.tool_ball.position = tool
+            lines = []
+
+            ell_ok = bool(layers.get("ellipsoid")) and cur.radii.max() > 0
+            self.ellipsoid.visible = ell_ok
+            self._rings("ellipsoid_rings", "/armtol/overlay/ellipsoid_rings", ell_ok, tool, cur.radii * k, cur.axes,
+                        (150, 10, 35))
+            if ell_ok:
+                self.ellipsoid.position = tool
+                self.ellipsoid.wxyz = geometry.ellipsoid_pose(cur.axes)
+                self.ellipsoid.scale = tuple(np.maximum(cur.radii * k, 1e-9))
+
+            box_ok = bool(layers.get("box")) and cur.axis.max() > 0
+            if self.box is not None:
+                self.box.remove()
+                self.box = None
+            if box_ok:
+                self.box = self.scene.add_line_segments(
+                    "/armtol/overlay/box", geometry.box_edges(tool, cur.axis * k).astype(np.float32), colors=BOX_RGB,
+                    thickness=2.5, thickness_units="screen")
+                lines.append(f"box: worst case (eq. 11) e_g = {cur.global_error * 1e3:.3f} mm")
+            if ell_ok:
+                lines.append(f"ellipsoid: {view.confidence * 100:g} % of arms, semi-axes "
+                             + " / ".join(f"{v * 1e3:.3f}" for v in cur.radii) + " mm")
+            if show_ghost:
+                lines.append(f"orange arm: this draw (#{view.draw_seed}) is "
+                             f"{np.linalg.norm(view.ghost_error) * 1e3:.3f} mm off")
+            self._draw_cloud(view, bool(layers.get("cloud")))
+            self._draw_frames(view, bool(layers.get("frames")))
+            calib_line = self._draw_calibrated(view, bool(layers.get("calibrated")))
+            if calib_line:
+                lines.append(calib_line)
+            ext = max(float(np.max(cur.axis)) * k, float(np.max(cur.radii)) * k, 0.02 * self.size)
+            self.label.position = tool - 1.15 * ext * self.right + np.array([0.0, 0.0, 1.1 * ext])
+            self.label.text = "\n".join([f"{view.mode}, all overlays drawn ×{k:g}{' (auto)' if view.auto else ''}",
+                                          *lines])
+            self.label.visible = bool(lines)
+
+    def _rings(self, attr: str, path: str, show: bool, center, radii, axes, rgb) -> None:
+        node = getattr(self, attr)
+        if node is not None:
+            node.remove()
+            setattr(self, attr, None)
+        if show:
+            segs = geometry.ellipse_rings(center, np.maximum(radii, 1e-9), axes).astype(np.float32)
+            setattr(self, attr, self.scene.add_line_segments(path, segs, colors=rgb, thickness=1.5,
+                                                             thickness_units="screen"))
+
+    def _draw_cloud(self, view: View, show: bool) -> None:
+        if view.cloud is None or not show:
+            if self.cloud is not None:
+                self.cloud.visible = False
+            return
+        # offsets about the tool point, float32: a float16 cloud at 0.6 m collapses sub-mm spreads
+        if self.cloud is None or self.cloud.points.shape != view.cloud.shape:
+            if self.cloud is not None:
+                self.cloud.remove()
+            self.cloud = self.scene.add_point_cloud(
+                "/armtol/overlay/cloud", view.cloud, colors=CLOUD_RGB, point_size=0.003 * self.size,
+                precision="float32", position=view.tool, point_shape="circle")
+        else:
+            self.cloud.points = view.cloud
+            self.cloud.position = view.tool
+            self.cloud.visible = True
+
+    def _draw_frames(self, view: View, show: bool) -> None:
+        F = view.nominal.frames
+        if not show:
+            if self.frames_node is not None:
+                self.frames_node.visible = False
+            for lab in self.frame_labels:
+                lab.visible = False
+            return
+        wxyz = geometry.quat_from_matrix(F[:, :3, :3]).astype(np.float32)
+        pos = F[:, :3, 3].astype(np.float32)
+        if self.frames_node is None:
+            self.frames_node = self.scene.add_batched_axes("/armtol/frames", batched_wxyzs=wxyz, batched_positions=pos,
+                                                           axes_length=0.12 * self.size, axes_radius=0.004 * self.size)
+            self.frame_labels = [self.scene.add_label(f"/armtol/frame_label/{i}", f"frame {i}" if i else "frame 0 (base)",
+                                                      font_screen_scale=0.7, depth_test=False, anchor="bottom-left")
+                                 for i in range(len(pos))]
+        self.frames_node.batched_wxyzs, self.frames_node.batched_positions = wxyz, pos
+        self.frames_node.visible = True
+        for lab, p in zip(self.frame_labels, pos, strict=True):
+            lab.position, lab.visible = p, True
+
+    def _draw_calibrated(self, view: View, show: bool) -> str:
+        c = view.calibrated
+        ok = show and c is not None and c.skeleton is not None
+        for node in self.calibrated.nodes:
+            node.visible = ok
+        self.calib_ellipsoid.visible = ok
+        self._rings("calib_rings", "/armtol/overlay/calibrated_rings", ok, view.tool,
+                    None if not ok else c.radii * view.exaggeration, None if not ok else c.axes, (10, 110, 45))
+        if not ok:
+            return ""
+        k = view.exaggeration
+        comp = geometry.exaggerate(c.skeleton, view.nominal, k)
+        self.calibrated.update(comp, geometry.exaggerate_frames(c.skeleton.frames, view.nominal.frames, k))
+        self.calib_ellipsoid.position = view.tool
+        self.calib_ellipsoid.wxyz = geometry.ellipsoid_pose(c.axes)
+        self.calib_ellipsoid.scale = tuple(np.maximum(c.radii * k, 1e-9))
+        return (f"green: after calibration {np.linalg.norm(c.error) * 1e3:.3f} mm off; ellipsoid "
+                + " / ".join(f"{v * 1e3:.3f}" for v in c.radii) + " mm")
+
+    def draw_path(self, pe, exaggeration: float, show: bool, ellipsoids: bool) -> None:
+        """The tool path and, optionally, its ellipsoids (opaque: overlapping translucent ones sort badly)."""
+        for attr in ("path_line", "path_balls"):
+            node = getattr(self, attr)
+            if node is not None:
+                node.remove()
+                setattr(self, attr, None)
+        if pe is None or not show:
+            return
+        P = pe.position.astype(np.float32)
+        segs = np.stack([P[:-1], P[1:]], axis=1)
+        self.path_line = self.scene.add_line_segments("/armtol/path/line", segs, colors=PATH_RGB, thickness=3.0,
+                                                      thickness_units="screen")
+        if ellipsoids:
+            idx = np.arange(0, len(P), max(1, len(P) // 24))
+            verts, faces = _icosphere()
+            scales = np.maximum(pe.ellipsoid.radii[idx] * exaggeration, 1e-9).astype(np.float32)
+            self.path_balls = self.scene.add_batched_meshes_simple(
+                "/armtol/path/ellipsoids", verts, faces,
+                batched_wxyzs=geometry.ellipsoid_pose(pe.ellipsoid.axes[idx]).astype(np.float32),
+                batched_positions=P[idx], batched_scales=scales, batched_colors=ELLIPSOID_RGB, opacity=None,
+                lod="off", cast_shadow=False)
+
+    def camera_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(position, look_at) that show the whole arm, placed left of centre (the panel is on the right)."""
+        sk = geometry.skeleton(self.robot, q)
+        pts = np.concatenate([sk.starts, sk.ends, [[0.0, 0.0, geometry.floor_height(self.robot)]]])
+        lo, hi = pts.min(0), pts.max(0)
+        target = 0.5 * (lo + hi)
+        extent = max(float(np.linalg.norm(hi - lo)), 0.3 * self.size)
+        view_dir = np.array([0.8, -1.05, 0.45])
+        view_dir /= np.linalg.norm(view_dir)
+        right = np.cross(view_dir, [0.0, 0.0, 1.0])
+        right /= np.linalg.norm(right)
+        self.right = -right  # the default camera's right
+        target = target - 0.22 * extent * right  # shift the look-at so the arm sits left of the panel
+        return target + view_dir * 1.2 * extent, target
+
+
+def _icosphere():
+    import trimesh
+
+    m = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
+    return np.asarray(m.vertices, dtype=np.float32), np.asarray(m.faces, dtype=np.uint32)

@@ -1,0 +1,97 @@
+"""Per-session workers over one bounded compute pool: a busy tab can only slow itself.
+
+viser runs every GUI callback on one thread pool shared by all tabs. A callback that computes would
+hold one of those threads, and a tab that sends updates fast would hold them all. So a callback
+only records the new value (after validating it) and calls :meth:`SessionWorker.request`; the
+session's own worker thread wakes, takes the *latest* state (requests that arrived meanwhile are
+merged: latest value wins) and runs the heavy part on the shared :class:`ComputePool`.
+
+Fairness: a worker has at most one job in the pool at a time and the pool serves jobs in arrival
+order, so with S busy sessions each waits for at most S − 1 other jobs, however fast any one tab
+sends.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import logging
+import threading
+from collections.abc import Callable
+
+log = logging.getLogger("armtol.viz")
+
+
+class ComputePool:
+    """A bounded pool for the sessions' heavy work (kinematics, Monte Carlo, studies).
+
+    ``workers`` threads: the numba kernels release the GIL, so two threads use the two cores.
+    """
+
+    def __init__(self, workers: int = 2) -> None:
+        self.workers = int(workers)
+        self._pool = concurrent.futures.ThreadPoolExecutor(max_workers=self.workers, thread_name_prefix="armtol-compute")
+
+    def run(self, fn: Callable, *args):
+        """Run ``fn(*args)`` on the pool and wait for its result (exceptions propagate)."""
+        return self._pool.submit(fn, *args).result()
+
+    def shutdown(self) -> None:
+        self._pool.shutdown(wait=False, cancel_futures=True)
+
+
+class SessionWorker:
+    """One session's worker thread.
+
+    ``process(kinds)`` is called on the worker thread with the set of request kinds gathered since
+    the last call (for example ``{"view"}`` or ``{"view", "path"}``); it computes and draws.
+    Exceptions are passed to ``on_error`` and the worker goes on.
+    """
+
+    def __init__(self, process: Callable[[set[str]], None], on_error: Callable[[BaseException], None],
+                 name: str) -> None:
+        self._process = process
+        self._on_error = on_error
+        self._cond = threading.Condition()
+        self._pending: set[str] = set()
+        self._busy = False
+        self._closed = False
+        self.processed = 0  # batches processed (tests and benchmarks read it)
+        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
+        self._thread.start()
+
+    def request(self, *kinds: str) -> None:
+        """Ask for work; returns at once. Repeated requests before the worker wakes merge into one."""
+        with self._cond:
+            self._pending.update(kinds or ("view",))
+            self._cond.notify()
+
+    def wait_idle(self, timeout: float = 30.0) -> bool:
+        """Block until every request made so far has been processed (``False`` on timeout)."""
+        with self._cond:
+            return self._cond.wait_for(lambda: self._closed or (not self._pending and not self._busy), timeout)
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+
+    def _loop(self) -> None:
+        while True:
+            with self._cond:
+                self._cond.wait_for(lambda: self._closed or self._pending)
+                if self._closed:
+                    return
+                kinds, self._pending = self._pending, set()
+                self._busy = True
+            try:
+                self._process(kinds)
+            except BaseException as exc:  # noqa: BLE001 - a failed update must not end the worker
+                try:
+                    self._on_error(exc)
+                except Exception:  # noqa: BLE001
+                    log.exception("error handler failed")
+            finally:
+                with self._cond:
+                    self._busy = False
+                    self.processed += 1
+                    self._cond.notify_all()
