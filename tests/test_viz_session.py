@@ -285,8 +285,10 @@ def test_box_is_twelve_edges_and_labels_name_their_numbers(s):
     settle(s)
     v = s.view
     box = s.scene.box
-    assert box.points.shape == (12, 2, 3)
-    lengths = np.sort(np.linalg.norm(box.points[:, 1] - box.points[:, 0], axis=1))
+    assert box.points.shape == (12, 2, 3) and box.visible
+    np.testing.assert_allclose(box.position, v.tool, atol=1e-6)
+    edges = (box.points[:, 1] - box.points[:, 0]) * np.asarray(box.scale)
+    lengths = np.sort(np.linalg.norm(edges, axis=1))
     want = np.sort(np.repeat(2 * v.current.axis * v.exaggeration, 4))
     np.testing.assert_allclose(lengths, want, rtol=1e-5)  # edges only: no face diagonals
     text = s.scene.label.text

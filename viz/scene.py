@@ -42,6 +42,27 @@ LAYER_COLOURS = {
 }
 
 
+def _put(node, **props) -> None:
+    """Set scene/GUI properties that changed since the last call (each set is a websocket message)."""
+    cache = node.__dict__.setdefault("_armtol_shown", {})
+    for key, value in props.items():
+        old = cache.get(key, _MISSING)
+        if old is not _MISSING and _same(old, value):
+            continue
+        setattr(node, key, value)
+        cache[key] = np.array(value, copy=True) if isinstance(value, np.ndarray | tuple | list) else value
+
+
+_MISSING = object()
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray | tuple | list):
+        a, b = np.asarray(a), np.asarray(b)
+        return a.shape == b.shape and np.array_equal(a, b)
+    return a == b
+
+
 def _hex(rgb) -> str:
     return "#" + "".join(f"{int(c):02x}" for c in rgb)
 
@@ -68,10 +89,9 @@ class _CylinderArm:
         self.nodes = [self.links, self.joints]
 
     def update(self, sk: geometry.Skeleton, frames: np.ndarray) -> None:
-        self.links.batched_positions, self.links.batched_wxyzs, self.links.batched_scales = \
-            geometry.segment_instances(sk, self.r_link)
-        self.joints.batched_positions, self.joints.batched_wxyzs, self.joints.batched_scales = \
-            geometry.joint_instances(sk, self.r_joint, self.l_joint)
+        for node, (pos, wxyz, scl) in ((self.links, geometry.segment_instances(sk, self.r_link)),
+                                       (self.joints, geometry.joint_instances(sk, self.r_joint, self.l_joint))):
+            _put(node, batched_positions=pos, batched_wxyzs=wxyz, batched_scales=scl)
 
 
 class _MeshArm:
@@ -93,7 +113,7 @@ class _MeshArm:
         poses = self._M.mesh_poses(self.meshes, frames)
         wxyz = geometry.quat_from_matrix(poses[:, :3, :3])
         for node, T, q in zip(self.nodes, poses, wxyz, strict=True):
-            node.position, node.wxyz = T[:3, 3], q
+            _put(node, position=T[:3, 3], wxyz=q)
 
 
 def _arm_meshes(robot: kin.DHRobot):
@@ -127,11 +147,17 @@ class SceneDrawer:
         s.add_light_directional("/armtol/light/sun", intensity=1.6, position=(2.0, -3.0, 4.0))
         self.ellipsoid = s.add_icosphere("/armtol/overlay/ellipsoid", radius=1.0, color=ELLIPSOID_RGB,
                                          subdivisions=3, opacity=0.45, cast_shadow=False)
-        self.ellipsoid_rings = None
-        self.box = None
+        # unit shapes, placed and scaled per view: creating nodes anew on every update costs messages
+        rings = geometry.ellipse_rings(np.zeros(3), np.ones(3), np.eye(3)).astype(np.float32)
+        self.ellipsoid_rings = s.add_line_segments("/armtol/overlay/ellipsoid_rings", rings, colors=(150, 10, 35),
+                                                   thickness=1.5, thickness_units="screen")
+        self.box = s.add_line_segments("/armtol/overlay/box", geometry.box_edges(np.zeros(3), np.ones(3)).astype(np.float32),
+                                       colors=BOX_RGB, thickness=2.5, thickness_units="screen")
         self.calib_ellipsoid = s.add_icosphere("/armtol/overlay/calibrated", radius=1.0, color=CALIBRATED_RGB,
                                                subdivisions=3, opacity=0.5, cast_shadow=False, visible=False)
-        self.calib_rings = None
+        self.calib_rings = s.add_line_segments("/armtol/overlay/calibrated_rings", rings, colors=(10, 110, 45),
+                                               thickness=1.5, thickness_units="screen", visible=False)
+        self._path_key = None
         # one label for the picture, up and left of the overlays (the panel is on the right), one
         # line per visible overlay saying which number it is
         self.label = s.add_label("/armtol/label", "", anchor="bottom-right", font_screen_scale=0.9, depth_test=False)
@@ -202,34 +228,31 @@ class SceneDrawer:
         tool = view.tool
         cur = view.current
         with self.atomic():
+            show_nominal = bool(layers.get("nominal", True))
             self.nominal.update(view.nominal, view.nominal.frames)
-            for node in self.nominal.nodes:
-                node.visible = bool(layers.get("nominal", True))
-            ghost_frames = geometry.exaggerate_frames(view.ghost_raw.frames, view.nominal.frames, k)
-            self.ghost.update(view.ghost, ghost_frames)
             show_ghost = bool(layers.get("ghost"))
+            if show_ghost:
+                self.ghost.update(view.ghost, geometry.exaggerate_frames(view.ghost_raw.frames, view.nominal.frames, k))
+            for node in self.nominal.nodes:
+                _put(node, visible=show_nominal)
             for node in self.ghost.nodes:
-                node.visible = show_ghost
-            self.tool_ball.position = tool
+                _put(node, visible=show_ghost)
+            _put(self.tool_ball, position=tool)
             lines = []
 
             ell_ok = bool(layers.get("ellipsoid")) and cur.radii.max() > 0
-            self.ellipsoid.visible = ell_ok
-            self._rings("ellipsoid_rings", "/armtol/overlay/ellipsoid_rings", ell_ok, tool, cur.radii * k, cur.axes,
-                        (150, 10, 35))
+            _put(self.ellipsoid, visible=ell_ok)
+            _put(self.ellipsoid_rings, visible=ell_ok)
             if ell_ok:
-                self.ellipsoid.position = tool
-                self.ellipsoid.wxyz = geometry.ellipsoid_pose(cur.axes)
-                self.ellipsoid.scale = tuple(np.maximum(cur.radii * k, 1e-9))
+                pose = dict(position=tool, wxyz=geometry.ellipsoid_pose(cur.axes),
+                            scale=tuple(np.maximum(cur.radii * k, 1e-9)))
+                _put(self.ellipsoid, **pose)
+                _put(self.ellipsoid_rings, **pose)
 
             box_ok = bool(layers.get("box")) and cur.axis.max() > 0
-            if self.box is not None:
-                self.box.remove()
-                self.box = None
+            _put(self.box, visible=box_ok)
             if box_ok:
-                self.box = self.scene.add_line_segments(
-                    "/armtol/overlay/box", geometry.box_edges(tool, cur.axis * k).astype(np.float32), colors=BOX_RGB,
-                    thickness=2.5, thickness_units="screen")
+                _put(self.box, position=tool, scale=tuple(np.maximum(cur.axis * k, 1e-9)))
                 lines.append(f"box: worst case (eq. 11) e_g = {cur.global_error * 1e3:.3f} mm")
             if ell_ok:
                 lines.append(f"ellipsoid: {view.confidence * 100:g} % of arms, semi-axes "
@@ -243,25 +266,14 @@ class SceneDrawer:
             if calib_line:
                 lines.append(calib_line)
             ext = max(float(np.max(cur.axis)) * k, float(np.max(cur.radii)) * k, 0.02 * self.size)
-            self.label.position = tool - 1.15 * ext * self.right + np.array([0.0, 0.0, 1.1 * ext])
-            self.label.text = "\n".join([f"{view.mode}, all overlays drawn ×{k:g}{' (auto)' if view.auto else ''}",
-                                          *lines])
-            self.label.visible = bool(lines)
-
-    def _rings(self, attr: str, path: str, show: bool, center, radii, axes, rgb) -> None:
-        node = getattr(self, attr)
-        if node is not None:
-            node.remove()
-            setattr(self, attr, None)
-        if show:
-            segs = geometry.ellipse_rings(center, np.maximum(radii, 1e-9), axes).astype(np.float32)
-            setattr(self, attr, self.scene.add_line_segments(path, segs, colors=rgb, thickness=1.5,
-                                                             thickness_units="screen"))
+            text = "\n".join([f"{view.mode}, all overlays drawn ×{k:g}{' (auto)' if view.auto else ''}", *lines])
+            _put(self.label, position=tool - 1.15 * ext * self.right + np.array([0.0, 0.0, 1.1 * ext]), text=text,
+                 visible=bool(lines))
 
     def _draw_cloud(self, view: View, show: bool) -> None:
         if view.cloud is None or not show:
             if self.cloud is not None:
-                self.cloud.visible = False
+                _put(self.cloud, visible=False)
             return
         # offsets about the tool point, float32: a float16 cloud at 0.6 m collapses sub-mm spreads
         if self.cloud is None or self.cloud.points.shape != view.cloud.shape:
@@ -272,16 +284,15 @@ class SceneDrawer:
                 precision="float32", position=view.tool, point_shape="circle")
         else:
             self.cloud.points = view.cloud
-            self.cloud.position = view.tool
-            self.cloud.visible = True
+            _put(self.cloud, position=view.tool, visible=True)
 
     def _draw_frames(self, view: View, show: bool) -> None:
         F = view.nominal.frames
         if not show:
             if self.frames_node is not None:
-                self.frames_node.visible = False
+                _put(self.frames_node, visible=False)
             for lab in self.frame_labels:
-                lab.visible = False
+                _put(lab, visible=False)
             return
         wxyz = geometry.quat_from_matrix(F[:, :3, :3]).astype(np.float32)
         pos = F[:, :3, 3].astype(np.float32)
@@ -291,32 +302,35 @@ class SceneDrawer:
             self.frame_labels = [self.scene.add_label(f"/armtol/frame_label/{i}", f"frame {i}" if i else "frame 0 (base)",
                                                       font_screen_scale=0.7, depth_test=False, anchor="bottom-left")
                                  for i in range(len(pos))]
-        self.frames_node.batched_wxyzs, self.frames_node.batched_positions = wxyz, pos
-        self.frames_node.visible = True
+        _put(self.frames_node, batched_wxyzs=wxyz, batched_positions=pos, visible=True)
         for lab, p in zip(self.frame_labels, pos, strict=True):
-            lab.position, lab.visible = p, True
+            _put(lab, position=p, visible=True)
 
     def _draw_calibrated(self, view: View, show: bool) -> str:
         c = view.calibrated
         ok = show and c is not None and c.skeleton is not None
         for node in self.calibrated.nodes:
-            node.visible = ok
-        self.calib_ellipsoid.visible = ok
-        self._rings("calib_rings", "/armtol/overlay/calibrated_rings", ok, view.tool,
-                    None if not ok else c.radii * view.exaggeration, None if not ok else c.axes, (10, 110, 45))
+            _put(node, visible=ok)
+        _put(self.calib_ellipsoid, visible=ok)
+        _put(self.calib_rings, visible=ok)
         if not ok:
             return ""
         k = view.exaggeration
         comp = geometry.exaggerate(c.skeleton, view.nominal, k)
         self.calibrated.update(comp, geometry.exaggerate_frames(c.skeleton.frames, view.nominal.frames, k))
-        self.calib_ellipsoid.position = view.tool
-        self.calib_ellipsoid.wxyz = geometry.ellipsoid_pose(c.axes)
-        self.calib_ellipsoid.scale = tuple(np.maximum(c.radii * k, 1e-9))
+        pose = dict(position=view.tool, wxyz=geometry.ellipsoid_pose(c.axes), scale=tuple(np.maximum(c.radii * k, 1e-9)))
+        _put(self.calib_ellipsoid, **pose)
+        _put(self.calib_rings, **pose)
         return (f"green: after calibration {np.linalg.norm(c.error) * 1e3:.3f} mm off; ellipsoid "
                 + " / ".join(f"{v * 1e3:.3f}" for v in c.radii) + " mm")
 
     def draw_path(self, pe, exaggeration: float, show: bool, ellipsoids: bool) -> None:
-        """The tool path and, optionally, its ellipsoids (opaque: overlapping translucent ones sort badly)."""
+        """The tool path and, optionally, its ellipsoids (opaque: overlapping translucent ones sort badly).
+        Redrawn only when the path, the factor or a switch changed."""
+        key = (id(pe), float(exaggeration), bool(show), bool(ellipsoids))
+        if key == self._path_key:
+            return
+        self._path_key = key
         for attr in ("path_line", "path_balls"):
             node = getattr(self, attr)
             if node is not None:

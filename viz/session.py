@@ -33,7 +33,7 @@ import kin
 
 from .limits import FieldError
 from .model import ViewState, compute, readout_markdown
-from .scene import SceneDrawer
+from .scene import SceneDrawer, _put
 from .worker import ComputePool, SessionWorker
 
 log = logging.getLogger("armtol.viz")
@@ -254,7 +254,7 @@ class Session:
             if path_job is not None:
                 path_panel.set_result(path_result)
             path_panel.draw(view, st)
-            self.readout.content = readout_markdown(view) + "".join(p.readout_extra(view) for p in self.panels.values())
+            _put(self.readout, content=readout_markdown(view) + "".join(p.readout_extra(view) for p in self.panels.values()))
             for p in self.panels.values():
                 p.after_view(view)
         self.last_update_s = time.perf_counter() - t0

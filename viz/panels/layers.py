@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..limits import check_bool
 from ..model import LAYERS
-from ..scene import LAYER_COLOURS, _hex
+from ..scene import LAYER_COLOURS, _hex, _put
 from . import Panel
 
 
@@ -65,5 +65,5 @@ class LayersPanel(Panel):
     def after_view(self, view) -> None:
         have = {"path": self.session.panels["path"].errors is not None, "calibrated": view.calibrated is not None,
                 "cloud": view.mc is not None}
-        self.html.content = legend_html(view, self.state.layers, have)
+        _put(self.html, content=legend_html(view, self.state.layers, have))
 

@@ -9,6 +9,7 @@ import numpy as np
 
 from .. import limits
 from ..model import ViewState
+from ..scene import _put
 from . import Panel
 
 TOL_FIELDS = (  # field, column of the (n, 4) table, display unit -> SI factor
@@ -150,8 +151,8 @@ class TolerancesPanel(Panel):
         self._sync_inputs()
 
     def after_view(self, view) -> None:
-        if view.auto:
+        if view.auto and self.exag_input.value != view.exaggeration:
             self.session.set_widget(self.exag_input, float(view.exaggeration))
-        self.draw_md.content = (f"Perturbed arm: draw #{view.draw_seed} (the same settings always show the same "
+        _put(self.draw_md, content=f"Perturbed arm: draw #{view.draw_seed} (the same settings always show the same "
                                 f"arm); drawn ×{view.exaggeration:g}{' (auto)' if view.auto else ''}.")
 
