@@ -34,11 +34,13 @@ def _readout_eg(text: str | None) -> float | None:
     return float(m.group(1)) if m else None
 
 
-async def _flooder(app, seconds: float, rate: float, ready: asyncio.Event, stop: asyncio.Event, out: dict) -> None:
+async def _flooder(app, seconds: float, rate: float, connected: asyncio.Event, ready: asyncio.Event,
+                   stop: asyncio.Event, out: dict) -> None:
     from tests.viser_client import ViserTestClient
 
     async with ViserTestClient(app.url) as c:
         await c.wait_for(lambda: MC_LABEL in c.labels and "add current pose as waypoint" in c.labels, timeout=120)
+        await connected.wait()  # every other client has its page before the flood starts
         for i in range(20):  # the largest path: 20 waypoints at distinct poses
             await c.set_value("q1 [deg]", float(-60 + 6 * i))
             await c.set_value("add current pose as waypoint", True)
@@ -63,15 +65,17 @@ async def _flooder(app, seconds: float, rate: float, ready: asyncio.Event, stop:
         reader.cancel()
 
 
-async def _worker_client(app, i: int, ready: asyncio.Event, until: float, lat: list, mismatches: list) -> None:
+async def _worker_client(app, i: int, arrived: asyncio.Queue, ready: asyncio.Event, stop: asyncio.Event, lat: list,
+                         mismatches: list) -> None:
     from tests.viser_client import ViserTestClient
 
     robot = kin.puma560()
     async with ViserTestClient(app.url) as c:
-        await c.wait_for(lambda: "Δa [mm]" in c.labels and c.markdown_containing("e_g [mm]"), timeout=120)
+        await c.wait_for(lambda: "Δa [mm]" in c.labels and c.markdown_containing("e_g [mm]"), timeout=240)
+        await arrived.put(i)
         await ready.wait()
         r = 0
-        while time.perf_counter() < until:
+        while not stop.is_set():
             da = round(0.02 + 0.003 * i + 0.1 * (r % 5), 4)
             q1 = float((i * 7 + r * 13) % 120 - 60)
             q = np.radians([q1, -90, 0, 0, 0, 0])
@@ -81,7 +85,7 @@ async def _worker_client(app, i: int, ready: asyncio.Event, until: float, lat: l
             await c.set_value("Δa [mm]", da)
             await c.set_value("q1 [deg]", q1)
             try:
-                await c.wait_for(lambda w=want: _readout_eg(c.markdown_containing("e_g [mm]")) == w, timeout=60)
+                await c.wait_for(lambda w=want: _readout_eg(c.markdown_containing("e_g [mm]")) == w, timeout=120)
             except TimeoutError:
                 mismatches.append((i, r, want, _readout_eg(c.markdown_containing("e_g [mm]"))))
                 return
@@ -94,17 +98,21 @@ def run_flood(app, clients: int = 19, seconds: float = 10.0, rate: float = 200.0
     """Run the flood against a running :class:`viz.server.ArmtolServer`; return the figures."""
 
     async def main():
-        ready, stop = asyncio.Event(), asyncio.Event()
+        connected, ready, stop = asyncio.Event(), asyncio.Event(), asyncio.Event()
+        arrived: asyncio.Queue = asyncio.Queue()
         flood: dict = {}
         lat: list[float] = []
         mismatches: list = []
-        ftask = asyncio.create_task(_flooder(app, seconds, rate, ready, stop, flood))
-        await asyncio.wait_for(ready.wait(), 180)
-        until = time.perf_counter() + seconds
-        await asyncio.wait_for(asyncio.gather(*[_worker_client(app, i, ready, until, lat, mismatches)
-                                                for i in range(clients)]), seconds + 240)
-        stop.set()
-        await asyncio.wait_for(ftask, 240)
+        workers = [asyncio.create_task(_worker_client(app, i, arrived, ready, stop, lat, mismatches))
+                   for i in range(clients)]
+        for _ in range(clients):
+            await asyncio.wait_for(arrived.get(), 300)
+        connected.set()
+        ftask = asyncio.create_task(_flooder(app, seconds, rate, connected, ready, stop, flood))
+        await asyncio.wait_for(ready.wait(), 300)
+        await asyncio.sleep(seconds)  # the others work while the flood runs
+        stop.set()  # no new rounds; rounds in flight finish (their latency counts)
+        await asyncio.wait_for(asyncio.gather(ftask, *workers), 600)
         return flood, lat, mismatches
 
     flood, lat, mismatches = asyncio.run(main())

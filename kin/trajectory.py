@@ -100,6 +100,22 @@ class PathErrors:
     ellipse_xy: Ellipsoid
     ellipse_xz: Ellipsoid
 
+    def __len__(self) -> int:
+        return self.position.shape[0]
+
+    def take(self, idx) -> PathErrors:
+        """The errors at the samples ``idx`` only (an index array or slice), e.g. every k-th for a plot."""
+
+        def wc(w):
+            return dataclasses.replace(w, axis=w.axis[idx], global_error=w.global_error[idx],
+                                       orientation=w.orientation[idx], contributions=w.contributions[idx])
+
+        def el(e):
+            return dataclasses.replace(e, radii=e.radii[idx], axes=e.axes[idx])
+
+        return PathErrors(self.position[idx], wc(self.accuracy), wc(self.repeatability), el(self.ellipsoid),
+                          el(self.ellipse_xy), el(self.ellipse_xz))
+
     def table(self) -> list[dict[str, float]]:
         """One dict per sample in mm: x, y, z, e_x, e_y, e_z, e_g (accuracy), e_g_rep (repeatability)."""
         rows = []

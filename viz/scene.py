@@ -154,13 +154,16 @@ class SceneDrawer:
         self.box = s.add_line_segments("/armtol/overlay/box", geometry.box_edges(np.zeros(3), np.ones(3)).astype(np.float32),
                                        colors=BOX_RGB, thickness=2.5, thickness_units="screen")
         self.calib_ellipsoid = s.add_icosphere("/armtol/overlay/calibrated", radius=1.0, color=CALIBRATED_RGB,
-                                               subdivisions=3, opacity=0.5, cast_shadow=False, visible=False)
+                                               subdivisions=3, opacity=0.8, cast_shadow=False, visible=False)
+        # with the calibrated (green) ellipsoid inside it, the red one is drawn fainter to let it show
+        self.faint_ellipsoid = s.add_icosphere("/armtol/overlay/ellipsoid_faint", radius=1.0, color=ELLIPSOID_RGB,
+                                               subdivisions=3, opacity=0.18, cast_shadow=False, visible=False)
         self.calib_rings = s.add_line_segments("/armtol/overlay/calibrated_rings", rings, colors=(10, 110, 45),
                                                thickness=1.5, thickness_units="screen", visible=False)
         self._path_key = None
         # one label for the picture, up and left of the overlays (the panel is on the right), one
         # line per visible overlay saying which number it is
-        self.label = s.add_label("/armtol/label", "", anchor="bottom-right", font_screen_scale=0.9, depth_test=False)
+        self.label = s.add_label("/armtol/label", "", anchor="center-right", font_screen_scale=0.9, depth_test=False)
         self.right = np.array([1.0, 0.0, 0.0])
 
     def set_robot(self, robot: kin.DHRobot, q: np.ndarray) -> None:
@@ -206,7 +209,7 @@ class SceneDrawer:
             # thinner than the nominal arm: inside it where they coincide, showing where it deviates
             self.ghost = _CylinderArm(s, "/armtol/ghost", robot, nom, GHOST_RGB, GHOST_RGB, None, grow=0.8)
             self.calibrated = _CylinderArm(s, "/armtol/calibrated", robot, nom, CALIBRATED_RGB, CALIBRATED_RGB,
-                                           0.55, grow=1.1)
+                                           0.6, grow=1.1)
         else:
             self.nominal = _MeshArm(s, "/armtol/nominal", self.meshes, nom.frames, NOMINAL_RGB, None)
             self.ghost = _MeshArm(s, "/armtol/ghost", self.meshes, nom.frames, GHOST_RGB, 0.5)
@@ -241,12 +244,16 @@ class SceneDrawer:
             lines = []
 
             ell_ok = bool(layers.get("ellipsoid")) and cur.radii.max() > 0
-            _put(self.ellipsoid, visible=ell_ok)
+            calib_shown = bool(layers.get("calibrated")) and view.calibrated is not None \
+                and view.calibrated.skeleton is not None
+            _put(self.ellipsoid, visible=ell_ok and not calib_shown)
+            _put(self.faint_ellipsoid, visible=ell_ok and calib_shown)
             _put(self.ellipsoid_rings, visible=ell_ok)
             if ell_ok:
                 pose = dict(position=tool, wxyz=geometry.ellipsoid_pose(cur.axes),
                             scale=tuple(np.maximum(cur.radii * k, 1e-9)))
                 _put(self.ellipsoid, **pose)
+                _put(self.faint_ellipsoid, **pose)
                 _put(self.ellipsoid_rings, **pose)
 
             box_ok = bool(layers.get("box")) and cur.axis.max() > 0
@@ -267,7 +274,7 @@ class SceneDrawer:
                 lines.append(calib_line)
             ext = max(float(np.max(cur.axis)) * k, float(np.max(cur.radii)) * k, 0.02 * self.size)
             text = "\n".join([f"{view.mode}, all overlays drawn ×{k:g}{' (auto)' if view.auto else ''}", *lines])
-            _put(self.label, position=tool - 1.15 * ext * self.right + np.array([0.0, 0.0, 1.1 * ext]), text=text,
+            _put(self.label, position=tool - 1.2 * ext * self.right, text=text,
                  visible=bool(lines))
 
     def _draw_cloud(self, view: View, show: bool) -> None:

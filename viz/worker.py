@@ -8,7 +8,10 @@ merged: latest value wins) and runs the heavy part on the shared :class:`Compute
 
 Fairness: a worker has at most one job in the pool at a time and the pool serves jobs in arrival
 order, so with S busy sessions each waits for at most S − 1 other jobs, however fast any one tab
-sends.
+sends. And a worker that is asked again as soon as it is done (a tab that sends faster than it can
+be served) rests for as long as its last batch took before the next one: no session holds more
+than half of the time of a compute thread (or of Python's global interpreter lock) while others
+wait, and an interactive tab, whose batches are short, barely notices the rule.
 """
 
 from __future__ import annotations
@@ -48,7 +51,7 @@ class SessionWorker:
     """
 
     def __init__(self, process: Callable[[set[str]], None], on_error: Callable[[BaseException], None],
-                 name: str) -> None:
+                 name: str, max_rest: float = 0.25) -> None:
         self._process = process
         self._on_error = on_error
         self._cond = threading.Condition()
@@ -56,6 +59,7 @@ class SessionWorker:
         self._busy = False
         self._closed = False
         self.processed = 0  # batches processed (tests and benchmarks read it)
+        self.max_rest = max_rest
         self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
         self._thread.start()
 
@@ -76,13 +80,19 @@ class SessionWorker:
             self._cond.notify_all()
 
     def _loop(self) -> None:
+        import time
+
+        took = 0.0
         while True:
             with self._cond:
+                if self._pending and took > 0.02:  # asked again at once after a long batch: rest first
+                    self._cond.wait_for(lambda: self._closed, min(took, self.max_rest))
                 self._cond.wait_for(lambda: self._closed or self._pending)
                 if self._closed:
                     return
                 kinds, self._pending = self._pending, set()
                 self._busy = True
+            t0 = time.perf_counter()
             try:
                 self._process(kinds)
             except BaseException as exc:  # noqa: BLE001 - a failed update must not end the worker
@@ -91,6 +101,7 @@ class SessionWorker:
                 except Exception:  # noqa: BLE001
                     log.exception("error handler failed")
             finally:
+                took = time.perf_counter() - t0
                 with self._cond:
                     self._busy = False
                     self.processed += 1

@@ -16,6 +16,8 @@ from kin.trajectory import joint_path, path_errors
 from .. import figures, limits
 from . import Panel
 
+PLOT_POINTS = 400
+
 
 @dataclasses.dataclass(frozen=True)
 class PathJob:
@@ -90,9 +92,11 @@ class PathPanel(Panel):
         if self.errors is None or key == self._plotted:
             return
         self._plotted = key
-        t_s = self.path.t / self.speed
-        fig1 = figures.path_errors_figure(self.errors, t_s)
-        fig2 = figures.path_projection_figure(self.errors, view.exaggeration)
+        # at most PLOT_POINTS samples in a plot: enough for the eye, and a plot is JSON sent to the browser
+        idx = np.unique(np.linspace(0, len(self.errors) - 1, min(len(self.errors), PLOT_POINTS)).round().astype(int))
+        pe = self.errors.take(idx)
+        fig1 = figures.path_errors_figure(pe, self.path.t[idx] / self.speed)
+        fig2 = figures.path_projection_figure(pe, view.exaggeration)
         if self.plot_errors is None:
             with self.tab:
                 self.plot_errors = self.gui.add_plotly(fig1, aspect=1.1, config=figures.PLOTLY_CONFIG)
