@@ -67,3 +67,21 @@ def test_twenty_clients_each_see_their_own_numbers(app):
     lat = stats["latency"]
     print(f"\n{N_CLIENTS} clients x 3 rounds in {elapsed:.1f} s; last server update per session: "
           f"median {np.median(lat) * 1e3:.1f} ms, max {np.max(lat) * 1e3:.1f} ms")
+
+
+def test_a_flooding_tab_only_slows_itself(app):
+    """19 tabs work while one floods the server with its heaviest values (bench/bench_flood.py).
+
+    The issue's figure before this design: the others' next update took 21 s; here they keep
+    answering. Bounds are generous (a shared machine); the benchmark prints the real figures.
+    """
+    from bench.bench_flood import run_flood
+
+    r = run_flood(app, clients=19, seconds=10.0, rate=200.0)
+    print(f"\nflood at {r['flood_rate']:.0f}/s: others' latency median {r['median_ms']:.0f} ms, p95 {r['p95_ms']:.0f} ms, "
+          f"max {r['max_ms']:.0f} ms over {r['updates']} updates; peak RSS {r['peak_rss_mb']:.0f} MB")
+    assert r["flood_rate"] > 100
+    assert not r["mismatches"], r["mismatches"][:3]  # every readout equals kin's number for its own state
+    assert r["updates"] >= 19 * 3
+    assert r["p95_ms"] < 2000 and r["errors"] == 0
+    assert r["peak_rss_mb"] < 1536

@@ -28,6 +28,7 @@ class ViserTestClient:
         self.labels: dict[str, str] = {}  # GUI label -> uuid
         self.contents: dict[str, str] = {}  # markdown uuid -> latest content
         self.updates = 0
+        self.notices: list[str] = []  # notification titles and bodies received
         self._dz = zstandard.ZstdDecompressor()
 
     async def __aenter__(self):
@@ -53,6 +54,9 @@ class ViserTestClient:
                 self.labels.setdefault(props["label"], m["uuid"])
             if t == "GuiMarkdownMessage":
                 self.contents[m["uuid"]] = props.get("_markdown") or props.get("content") or ""
+            if t.startswith("Notification"):
+                self.notices.append(f"{m.get('props', {}).get('title', m.get('title', ''))}: "
+                                    f"{m.get('props', {}).get('body', m.get('body', ''))}")
             if t == "GuiUpdateMessage":
                 self.updates += 1
                 up = m.get("updates", {})
@@ -84,6 +88,9 @@ class ViserTestClient:
     async def set_value(self, label: str, value) -> None:
         uuid = self.labels[label]
         await self.ws.send(encode(_messages.GuiUpdateMessage(uuid, {"value": value})))
+
+    def notice_containing(self, needle: str) -> str | None:
+        return next((n for n in self.notices if needle in n), None)
 
     def markdown_containing(self, needle: str) -> str | None:
         for text in self.contents.values():

@@ -29,6 +29,8 @@ def type_problem(current, value) -> str | None:
             return "expected a number"
         if not math.isfinite(float(value)):
             return "expected a finite number"
+        if isinstance(current, int) and not float(value).is_integer():  # viser would truncate 12.5 to 12
+            return "expected a whole number"
         return None
     if isinstance(current, str):
         return None if isinstance(value, str) else "expected text"
@@ -42,11 +44,11 @@ def type_problem(current, value) -> str | None:
     return None
 
 
-def install_update_guard(gui, refuse: Callable[[int, object, str], None]) -> None:
+def install_update_guard(gui, refuse: Callable[[int, object, str, object], None]) -> None:
     """Check every GuiUpdateMessage reaching ``gui`` (a ``client.gui`` or ``server.gui``) for type.
 
-    ``refuse(client_id, handle, reason)`` is called for a dropped value, after the element has been
-    sent its value in force again.
+    ``refuse(client_id, handle, reason, value)`` is called for a dropped value, after the element
+    has been sent its value in force again.
     """
     iface = gui._websock_interface
     handlers = iface._incoming_handlers.get(_messages.GuiUpdateMessage, [])
@@ -62,7 +64,7 @@ def install_update_guard(gui, refuse: Callable[[int, object, str], None]) -> Non
             problem = type_problem(handle._impl.value, message.updates["value"])
             if problem is not None:
                 iface.queue_message(_messages.GuiUpdateMessage(message.uuid, {"value": handle._impl.value}))
-                refuse(client_id, handle, problem)
+                refuse(client_id, handle, problem, message.updates["value"])
                 return
         await original(client_id, message)
 

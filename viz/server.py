@@ -67,8 +67,8 @@ class ArmtolServer:
             self.shared_session = Session(self.server.gui, self.server.scene, robot, notify=self._notify_shared,
                                           label="shared", pool=self.pool, shared=True,
                                           clients=lambda: list(self.server.get_clients().values()))
-            install_update_guard(self.server.gui, lambda cid, h, why: self.shared_session.refuse_type(
-                self.server.get_clients().get(cid), h, why))
+            install_update_guard(self.server.gui, lambda cid, h, why, v: self.shared_session.refuse_type(
+                self.server.get_clients().get(cid), h, why, v))
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
 
@@ -97,7 +97,7 @@ class ArmtolServer:
 
             session = Session(client.gui, client.scene, self.robot, notify=notify, seed=client.client_id,
                               label=f"client {client.client_id}", pool=self.pool, clients=lambda: [client])
-            install_update_guard(client.gui, lambda cid, h, why: session.refuse_type(client, h, why))
+            install_update_guard(client.gui, lambda cid, h, why, v: session.refuse_type(client, h, why, v))
             session.set_camera(client)
             with self._lock:
                 self.sessions[client.client_id] = session

@@ -31,6 +31,7 @@ import numpy as np
 
 import kin
 
+from . import limits
 from .limits import FieldError
 from .model import ViewState, compute, readout_markdown
 from .scene import SceneDrawer, _put
@@ -160,13 +161,14 @@ class Session:
     def on_click(self, button, fn: Callable) -> None:
         button.on_click(self.guarded(fn))
 
-    def refuse_type(self, client, handle, reason: str) -> None:
+    def refuse_type(self, client, handle, reason: str, value=None) -> None:
         """Called by :mod:`viz.guard` for a value of the wrong type (already put back)."""
         self.refused += 1
-        label = handle._impl.label if hasattr(handle._impl, "label") else "value"
+        label = getattr(handle, "label", None) or "value"
         allowed = self._fields.get(handle._impl.uuid, "")
-        self.notify(client, "Not applied", f"{label}: {reason}" + (f" ({allowed})" if allowed else ""),
-                    color="red", auto_close_seconds=8)
+        said = f"expected {allowed}" if allowed else reason
+        self.notify(client, "Not applied", f"{label}: {said}, got {limits._short(value)}", color="red",
+                    auto_close_seconds=8)
 
     def request(self, *kinds: str) -> None:
         """Ask the worker for ``"view"``, ``"path"`` and/or ``"robot"`` work (returns at once)."""
