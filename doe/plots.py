@@ -1,4 +1,4 @@
-"""Figures of a factorial study: static (matplotlib, for reports) and interactive (plotly, for the viewer).
+"""Figures of a factorial study for reports (matplotlib; the viewer's plotly figures are in ``viz.figures``).
 
 Every function takes a :class:`~doe.analysis.FactorialFit` (and, for physical axes, the
 :class:`~doe.experiments.ToleranceExperiment` it came from) and returns a figure; nothing is shown
@@ -214,50 +214,3 @@ def save_all(fit: FactorialFit, folder: str | Path, experiment=None, fmt: str = 
         plt.close(fig)
         paths.append(path)
     return paths
-
-
-# -- plotly (the viewer) -------------------------------------------------------------------------------
-
-
-def plotly_pareto(fit: FactorialFit, alpha: float = 0.05):
-    import plotly.graph_objects as go
-
-    terms = fit.terms[1:]
-    if fit.has_error_estimate:
-        values, title = fit.t_values[1:], "|t|"
-        marks = [(fit.t_crit(alpha), "t_crit")]
-    else:
-        values, title = np.abs(fit.effects[1:]), "|effect|"
-        ln = fit.lenth(alpha) if len(terms) > 1 else None
-        marks = [] if ln is None else [(ln.me, "Lenth ME"), (ln.sme, "Lenth SME")]
-    order = np.argsort(values)
-    fig = go.Figure(go.Bar(x=values[order], y=[terms[i] for i in order], orientation="h"))
-    for x, label in marks:
-        fig.add_vline(x=x, line_dash="dash", line_color="firebrick", annotation_text=label)
-    fig.update_layout(title=f"Pareto of effects ({title})", margin=dict(l=10, r=10, t=40, b=10), height=320)
-    return fig
-
-
-def plotly_main_effects(fit: FactorialFit, experiment=None):
-    import plotly.graph_objects as go
-
-    info, ylabel = _axis_info(fit, experiment)
-    fig = go.Figure()
-    for j, name in enumerate(fit.names):
-        fig.add_trace(go.Scatter(x=["low", "high"], y=_level_means(fit, j), mode="lines+markers", name=name))
-    fig.update_layout(title="Main effects", yaxis_title=ylabel, margin=dict(l=10, r=10, t=40, b=10), height=300)
-    return fig
-
-
-def plotly_interactions(fit: FactorialFit):
-    import plotly.graph_objects as go
-
-    fig = go.Figure()
-    for i, j in itertools.combinations(range(len(fit.names)), 2):
-        xi, xj = fit.design[:, i], fit.design[:, j]
-        for vj in (-1.0, 1.0):
-            means = [float(fit.y[(xi == vi) & (xj == vj)].mean()) for vi in (-1.0, 1.0)]
-            fig.add_trace(go.Scatter(x=[f"{fit.names[i]} low", f"{fit.names[i]} high"], y=means, mode="lines+markers",
-                                     name=f"{fit.names[i]} × {fit.names[j]} {'low' if vj < 0 else 'high'}"))
-    fig.update_layout(title="Interactions", margin=dict(l=10, r=10, t=40, b=10), height=320)
-    return fig

@@ -325,11 +325,3 @@ def test_report_folder(tmp_path):
     assert len(pngs) == 6 and all(p.stat().st_size > 10_000 for p in pngs)
     rows = (tmp_path / "rep" / "design.csv").read_text().splitlines()
     assert rows[0].startswith("run,alpha_coded,alpha_deg,a_coded,a_mm") and len(rows) == 9
-
-
-def test_plotly_figures():
-    from doe import plots
-
-    f = E.seed_link1_study().fit()
-    for fig in (plots.plotly_pareto(f), plots.plotly_main_effects(f), plots.plotly_interactions(f)):
-        assert len(fig.data) >= 1 and fig.to_json()
