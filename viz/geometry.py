@@ -154,20 +154,6 @@ def ellipsoid_pose(axes: np.ndarray) -> np.ndarray:
     return quat_from_matrix(R)
 
 
-def exaggerate_frames(perturbed: np.ndarray, nominal: np.ndarray, factor: float) -> np.ndarray:
-    """``(..., 4, 4)`` frames whose deviation from ``nominal`` is ``perturbed``'s scaled by ``factor``:
-    origin ``p0 + k (p1 − p0)``, rotation ``R0 · exp(k · log(R0ᵀ R1))``."""
-    from scipy.spatial.transform import Rotation
-
-    P, N = np.asarray(perturbed, dtype=float), np.asarray(nominal, dtype=float)
-    out = N.copy()
-    out[..., :3, 3] = N[..., :3, 3] + factor * (P[..., :3, 3] - N[..., :3, 3])
-    rel = np.swapaxes(N[..., :3, :3], -1, -2) @ P[..., :3, :3]
-    rv = Rotation.from_matrix(rel.reshape(-1, 3, 3)).as_rotvec() * factor
-    out[..., :3, :3] = N[..., :3, :3] @ Rotation.from_rotvec(rv).as_matrix().reshape(rel.shape)
-    return out
-
-
 def box_edges(center: np.ndarray, half: np.ndarray) -> np.ndarray:
     """``(12, 2, 3)`` the edges of the axis-aligned box ``center ± half`` (no face diagonals)."""
     c = np.asarray(center, dtype=float)

@@ -23,6 +23,7 @@ import numpy as np
 import kin
 
 from . import geometry
+from .meshes import exaggerate_frames
 from .model import View
 
 # Colours: distinct from each other and from the grey arm, also on a washed-out projector.
@@ -95,9 +96,14 @@ class _CylinderArm:
 
 
 class _MeshArm:
-    """The robot's own link meshes, one scene node each, placed on the given link frames."""
+    """The robot's own link meshes, one scene node each, placed on the given link frames.
 
-    def __init__(self, scene, name: str, meshes, frames: np.ndarray, rgb, opacity: float | None) -> None:
+    ``inset`` [m] moves every vertex that far inwards along its normal: an arm drawn inset lies inside
+    the nominal one where they coincide and shows only where it deviates (no z-fighting, no tint).
+    """
+
+    def __init__(self, scene, name: str, meshes, frames: np.ndarray, rgb, opacity: float | None,
+                 inset: float = 0.0) -> None:
         from . import meshes as M
 
         self._M = M
@@ -105,6 +111,8 @@ class _MeshArm:
         poses = M.mesh_poses(meshes, frames)
         self.nodes = []
         for i, (v, f) in enumerate(zip(meshes.vertices, meshes.faces, strict=True)):
+            if inset:
+                v = _inset(v, f, inset)
             self.nodes.append(scene.add_mesh_simple(
                 f"{name}/link{i}", v, f, color=rgb, opacity=opacity, cast_shadow=False, receive_shadow=False,
                 position=poses[i, :3, 3], wxyz=geometry.quat_from_matrix(poses[i, :3, :3])))
@@ -114,6 +122,13 @@ class _MeshArm:
         wxyz = geometry.quat_from_matrix(poses[:, :3, :3])
         for node, T, q in zip(self.nodes, poses, wxyz, strict=True):
             _put(node, position=T[:3, 3], wxyz=q)
+
+
+def _inset(vertices: np.ndarray, faces: np.ndarray, depth: float) -> np.ndarray:
+    import trimesh
+
+    normals = trimesh.Trimesh(vertices, faces, process=False).vertex_normals
+    return (vertices - depth * normals).astype(np.float32)
 
 
 def _arm_meshes(robot: kin.DHRobot):
@@ -188,12 +203,13 @@ class SceneDrawer:
         self._arm_nodes.append(s.add_label("/armtol/scale_label", f"grid: {cell * 1e3:.0f} mm squares",
                                            position=(edge * 0.9, -edge * 0.9, floor), font_screen_scale=0.7,
                                            anchor="bottom-left"))
-        axis_len = 0.25 * size
+        axis_len = 0.2 * size
+        corner = np.array([0.3 * size, -0.45 * size, floor])  # world axes beside the arm, not inside it
         self._arm_nodes.append(s.add_frame("/armtol/world", axes_length=axis_len, axes_radius=0.006 * size,
-                                           position=(0.0, 0.0, floor)))
+                                           position=corner))
         for i, letter in enumerate("XYZ"):
-            p = np.array([0.0, 0.0, floor])
-            p[i] += 1.12 * axis_len
+            p = corner.copy()
+            p[i] += 1.15 * axis_len
             self._arm_nodes.append(s.add_label(f"/armtol/world_label/{letter}", letter, position=p,
                                                font_screen_scale=0.9, anchor="center-center"))
         base = robot.base[:3, 3]
@@ -212,8 +228,9 @@ class SceneDrawer:
                                            0.6, grow=1.1)
         else:
             self.nominal = _MeshArm(s, "/armtol/nominal", self.meshes, nom.frames, NOMINAL_RGB, None)
-            self.ghost = _MeshArm(s, "/armtol/ghost", self.meshes, nom.frames, GHOST_RGB, 0.5)
-            self.calibrated = _MeshArm(s, "/armtol/calibrated", self.meshes, nom.frames, CALIBRATED_RGB, 0.5)
+            self.ghost = _MeshArm(s, "/armtol/ghost", self.meshes, nom.frames, GHOST_RGB, None, inset=0.004)
+            self.calibrated = _MeshArm(s, "/armtol/calibrated", self.meshes, nom.frames, CALIBRATED_RGB, 0.7,
+                                       inset=0.008)
         self.tool_ball = s.add_icosphere("/armtol/nominal/tool", radius=0.008 * size, color=(30, 30, 30))
         self._arm_nodes += [*self.nominal.nodes, *self.ghost.nodes, *self.calibrated.nodes, self.tool_ball]
         for node in self.calibrated.nodes:
@@ -235,7 +252,7 @@ class SceneDrawer:
             self.nominal.update(view.nominal, view.nominal.frames)
             show_ghost = bool(layers.get("ghost"))
             if show_ghost:
-                self.ghost.update(view.ghost, geometry.exaggerate_frames(view.ghost_raw.frames, view.nominal.frames, k))
+                self.ghost.update(view.ghost, exaggerate_frames(view.ghost_raw.frames, view.nominal.frames, k))
             for node in self.nominal.nodes:
                 _put(node, visible=show_nominal)
             for node in self.ghost.nodes:
@@ -324,7 +341,7 @@ class SceneDrawer:
             return ""
         k = view.exaggeration
         comp = geometry.exaggerate(c.skeleton, view.nominal, k)
-        self.calibrated.update(comp, geometry.exaggerate_frames(c.skeleton.frames, view.nominal.frames, k))
+        self.calibrated.update(comp, exaggerate_frames(c.skeleton.frames, view.nominal.frames, k))
         pose = dict(position=view.tool, wxyz=geometry.ellipsoid_pose(c.axes), scale=tuple(np.maximum(c.radii * k, 1e-9)))
         _put(self.calib_ellipsoid, **pose)
         _put(self.calib_rings, **pose)
