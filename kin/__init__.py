@@ -4,6 +4,7 @@ SI units throughout (metres, radians); every function broadcasts over leading ba
 Importing this package never imports the viewer.
 """
 
+from .allocation import Allocation, allocate, pareto
 from .kinematics import fkine, jacobian, link_frames, param_jacobian, pose_error, rotation_error
 from .propagation import (
     Ellipsoid,
@@ -23,6 +24,7 @@ from .robotfile import load_robot, preset_names, puma560, robot_from_dict, robot
 from .tolerances import Tolerances, parameter_std
 
 __all__ = [
+    "Allocation",
     "PARAM_NAMES",
     "DHRobot",
     "Ellipsoid",
@@ -31,6 +33,7 @@ __all__ = [
     "RobotDefinitionError",
     "Tolerances",
     "WorstCase",
+    "allocate",
     "covariance",
     "ellipsoid",
     "exact_worst_case",
@@ -41,6 +44,7 @@ __all__ = [
     "monte_carlo",
     "param_jacobian",
     "parameter_covariance",
+    "pareto",
     "parameter_std",
     "pose_error",
     "preset_names",
