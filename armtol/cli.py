@@ -1,4 +1,4 @@
-"""The ``armtol`` command: ``serve`` (the viewer), ``analyze``, ``doe``, ``calibrate``, ``robots``.
+"""The ``armtol`` command: ``serve`` (the viewer), ``analyze``, ``doe``, ``calibrate``, ``allocate``, ``robots``.
 
 The headless sub-commands never import the viewer: ``viz`` (and so viser) is imported only by
 ``armtol serve``.
@@ -64,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_serve(sub)
     analyze.add_parser(sub)
-    for name in ("doe_cli", "calibrate_cli"):
+    for name in ("doe_cli", "calibrate_cli", "allocate_cli"):
         try:
             module = __import__(f"armtol.{name}", fromlist=["add_parser"])
         except ModuleNotFoundError as exc:

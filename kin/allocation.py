@@ -428,8 +428,8 @@ class Allocation:
         if noeff:
             parts.append(f"{_join(noeff)} do{'es' if len(noeff) == 1 else ''} not matter here")
         sentence = ", ".join(parts[:2]) + "".join(f"; {p}" for p in parts[2:])
-        return (f"{sentence}; cost {-self.saving:+.0%} against uniform scaling of the reference "
-                f"(× {self.baseline_factor:.3g}).")
+        change = f"{-self.saving:+.0%}".replace("-", "−")
+        return f"{sentence}; cost {change} against uniform scaling of the reference (× {self.baseline_factor:.3g})."
 
     def table(self) -> list[dict]:
         """Per link: allocated Δα, Δa, Δθ, Δd in deg / mm, with the reference and the status."""
@@ -942,13 +942,14 @@ class Pareto:
     def saving(self) -> np.ndarray:
         return 1.0 - self.cost / self.baseline_cost
 
-    def figure(self, path=None):
+    def figure(self, path=None, mark: float | None = None):
         """A matplotlib figure (cost against spec for the optimum and for uniform scaling; saving);
-        saved as PNG when ``path`` is given."""
+        ``mark`` [m] draws a line at a chosen spec; saved as PNG when ``path`` is given."""
         import matplotlib
 
         matplotlib.use("Agg", force=False)
         import matplotlib.pyplot as plt
+        from matplotlib.ticker import FuncFormatter
 
         fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.2), sharex=True, height_ratios=(2.2, 1))
         mm = self.specs * 1e3
@@ -956,7 +957,15 @@ class Pareto:
         ax.plot(mm, self.cost, "o-", color="C0", lw=2.5, label="allocated (optimum)")
         if self.smallest > 0:
             ax.axvline(self.smallest * 1e3, color="C3", lw=1.5, ls=":", label=f"smallest achievable {self.smallest * 1e3:.3g} mm")
+        if mark is not None:
+            for a in (ax, ax2):
+                a.axvline(mark * 1e3, color="k", lw=1, alpha=0.6)
+            ax.annotate(f"spec {mark * 1e3:.3g} mm", (mark * 1e3, 1.0), xycoords=("data", "axes fraction"),
+                        xytext=(4, -14), textcoords="offset points", fontsize=10)
         ax.set_yscale("log")
+        fmt = FuncFormatter(lambda v, _: f"{v:g}")
+        ax.yaxis.set_major_formatter(fmt)
+        ax.yaxis.set_minor_formatter(fmt)
         ax.set_ylabel("cost", fontsize=12)
         what = "e_g (first order)" if self.method == "worst_case" else "ellipsoid radius"
         ax.set_title(f"{self.robot_name}: cost of meeting the spec over {self.n_poses} poses", fontsize=13)
@@ -966,7 +975,8 @@ class Pareto:
         ax2.set_ylabel("saving [%]", fontsize=12)
         ax2.set_xlabel(f"spec on {what} [mm]", fontsize=12)
         ax2.grid(True, alpha=0.3)
-        ax2.set_ylim(bottom=0)
+        top = np.nanmax(100 * self.saving) if np.isfinite(self.saving).any() else 1.0
+        ax2.set_ylim(0, max(1.0, 1.3 * top))
         for a in (ax, ax2):
             a.tick_params(labelsize=11)
         fig.tight_layout()
