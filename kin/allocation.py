@@ -691,7 +691,7 @@ class _Problem:
         t0 = time.perf_counter()
         solver = "CLARABEL"
         try:
-            prob.solve(solver=cp.CLARABEL)
+            prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-11, tol_gap_rel=1e-11, tol_feas=1e-11, tol_ktratio=1e-9)
         except cp.error.SolverError:
             solver = "SCS"
             prob.solve(solver=cp.SCS, eps=1e-9, max_iters=100_000)
