@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 KINDS = (("a", "mm"), ("d", "mm"), ("alpha", "deg"), ("theta", "deg"))
-OUTPUTS = ("report.md", "summary.json", "allocation.csv", "poses.csv", "pareto.png", "pareto.csv")
+OUTPUTS = ("report.md", "summary.json", "allocation.csv", "poses.csv", "pareto.png", "pareto.csv", "graded.csv")
 
 
 def add_parser(sub) -> None:
@@ -53,6 +53,9 @@ def add_parser(sub) -> None:
     for kind, unit in KINDS:
         g.add_argument(f"--fixed-d{kind}-{unit}", type=float, nargs="+", default=None, metavar="X",
                        help=f"fix Δ{kind} [{unit}] (one value or one per link; it counts in the error, not in the cost)")
+    for kind, unit in KINDS:
+        g.add_argument(f"--grades-{kind}-{unit}", type=float, nargs="+", default=None, metavar="X",
+                       help=f"available Δ{kind} grades [{unit}]: round the optimum to these (tightening where needed)")
     g.add_argument("--weight", action="append", default=[], metavar="NAME=W",
                    help="cost weight of a kind or parameter, e.g. theta=2 or a2=0.5 (repeatable; default 1)")
     p.add_argument("--pareto", type=float, nargs=3, metavar=("S1_MM", "S2_MM", "N"), default=None,
@@ -208,20 +211,35 @@ def run(args) -> int:
         al = kin.allocate(robot, q, spec, n_samples=args.samples, seed=args.seed, **opts)
     except A.InfeasibleSpecError as exc:
         raise ValueError(f"--spec-mm: {exc}") from None
+    grades = {}
+    for kind, unit in KINDS:
+        vals = getattr(args, f"grades_{kind}_{unit}")
+        if vals is not None:
+            if not np.isfinite(vals).all() or min(vals) <= 0:
+                raise ValueError(f"--grades-{kind}-{unit}: expected positive tolerances, got {vals}")
+            grades[kind] = _si(kind, unit, vals)
+    graded = None
+    if grades:
+        try:
+            graded = A.round_to_grades(al, grades)
+        except A.InfeasibleSpecError as exc:
+            raise ValueError(f"--grades: {exc}") from None
     par = kin.pareto(robot, q, specs, **{k: v for k, v in opts.items()})
     out.mkdir(parents=True, exist_ok=True)
-    summary = _write(out, al, par, where, robot, args)
+    summary = _write(out, al, par, where, robot, args, graded)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
         print(al.conclusion(where))
         print()
         print(al.summary())
+        if graded is not None:
+            print(graded.summary())
         print(f"\nreport: {out / 'report.md'}")
     return 0
 
 
-def _write(out: Path, al, par, where: str, robot, args) -> dict:
+def _write(out: Path, al, par, where: str, robot, args, graded=None) -> dict:
     from kin.allocation import param_labels
 
     ver = al.verification
@@ -311,6 +329,26 @@ def _write(out: Path, al, par, where: str, robot, args) -> dict:
     for k in al.active:
         md.append(f"| {int(k)} | {' '.join(f'{v:.1f}' for v in qd[k])} | {al.per_pose_error[k] * 1e3:.5f} | "
                   f"{al.shadow_price[k] * 1e-6:.4g} |")
+    if graded is not None:
+        gt = graded.tolerances.as_array(robot.n)
+        with (out / "graded.csv").open("w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(["link", "dalpha_deg", "da_mm", "dtheta_deg", "dd_mm"])
+            for i in range(robot.n):
+                w.writerow([i + 1, f"{math.degrees(gt[i, 0]):.8g}", f"{gt[i, 1] * 1e3:.8g}",
+                            f"{math.degrees(gt[i, 2]):.8g}", f"{gt[i, 3] * 1e3:.8g}"])
+        md += ["", "## Rounded to the available grades", "",
+               f"Graded cost {graded.cost:.6g} against the continuous optimum's {graded.continuous_cost:.6g}: rounding costs "
+               f"{graded.extra_cost:+.6g} ({graded.extra_cost / graded.continuous_cost:+.1%}); largest error "
+               f"{graded.per_pose_error.max() * 1e3:.5f} mm; tightened past the nearest grade to keep the spec: "
+               f"{', '.join(graded.tightened) or 'none'}. Table: `graded.csv`.", "",
+               "| link | Δα [deg] | Δa [mm] | Δθ [deg] | Δd [mm] |", "|---|---|---|---|---|"]
+        for i in range(robot.n):
+            md.append(f"| {i + 1} | {math.degrees(gt[i, 0]):.5g} | {gt[i, 1] * 1e3:.5g} | {math.degrees(gt[i, 2]):.5g} | "
+                      f"{gt[i, 3] * 1e3:.5g} |")
+        summary["graded"] = {"tolerances": graded.tolerances.to_mm_deg(), "cost": graded.cost,
+                             "continuous_cost": graded.continuous_cost, "extra_cost": graded.extra_cost,
+                             "tightened": list(graded.tightened)}
     md += ["", "## Verification", "", "```", ver.summary(), "```", "", "## Cost against spec", "",
            "![Pareto](pareto.png)", "", "Files: `allocation.csv` (per link, mm/deg, with reference and baseline), "
            "`poses.csv` (every pose: error, active, shadow price), `pareto.csv`, `summary.json`.", ""]

@@ -235,6 +235,12 @@ def test_infeasible_spec_names_the_smallest_achievable(puma, named):
     with pytest.raises(ValueError, match="smallest achievable"):
         A.allocate(puma, named, 0.99 * _fo(puma, named, lo).max(), bounds=(lo, lo.scaled(10)))
     A.allocate(puma, named, 1.1 * smallest, fixed=fixed, verify=False)  # just above it works
+    # statistical: the smallest achievable ellipsoid radius with the fixed tolerances alone
+    cov = kin.covariance(puma, named, kin.Tolerances(theta=math.radians(0.02)))
+    r_min = kin.ellipsoid(cov[:, :3, :3], 0.95).radii[:, 0].max()
+    with pytest.raises(A.InfeasibleSpecError, match="smallest achievable") as info:
+        A.allocate(puma, named, 0.95 * r_min, method="statistical", fixed=fixed)
+    assert info.value.smallest == pytest.approx(r_min, rel=1e-9)
 
 
 def test_saving_is_non_negative_and_positive_on_puma(puma, named, sample):
@@ -463,3 +469,22 @@ def test_cli_bad_poses_file_and_usage_errors(tmp_path, capsys):
     code, _, err = main(capsys, "allocate", "--spec-mm", "x", "--out", str(tmp_path / "o"))
     assert code == 2 and "--spec-mm" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_cli_grades(tmp_path, capsys):
+    out = tmp_path / "g"
+    code, stdout, err = main(capsys, "allocate", "--robot", "planar2", "--spec-mm", "0.3", "--out", str(out),
+                             "--grades-a-mm", "0.01", "0.02", "0.05", "--grades-theta-deg", "0.001", "0.002", "0.005",
+                             "--json")
+    assert code == 0, err
+    g = json.loads(stdout)["graded"]
+    assert set(np.round(g["tolerances"]["a_mm"], 9)) <= {0.01, 0.02, 0.05}
+    assert set(np.round(g["tolerances"]["theta_deg"], 9)) <= {0.001, 0.002, 0.005}
+    assert g["extra_cost"] >= 0
+    robot = kin.load_robot("planar2")
+    tol = kin.Tolerances.from_mm_deg(**{k[:-3] if k.endswith("_mm") else k[:-4]: v for k, v in g["tolerances"].items()})
+    assert _fo(robot, np.array(list(robot.named_poses.values())), tol).max() <= 0.3e-3 * (1 + 1e-9)
+    assert "## Rounded to the available grades" in (out / "report.md").read_text(encoding="utf-8")
+    code, _, err = main(capsys, "allocate", "--robot", "planar2", "--spec-mm", "0.3", "--out", str(tmp_path / "h"),
+                        "--grades-theta-deg", "0", "0.1")
+    assert code == 2 and "--grades-theta-deg" in err and not (tmp_path / "h").exists()
