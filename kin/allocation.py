@@ -171,6 +171,8 @@ class CostModel:
     ``reciprocal`` φ = 1/x; ``power`` φ = x^(−p) (``param`` = p > 0, default 2); ``exponential``
     φ = exp(−b (x − 1)) (``param`` = b > 0, default 1); ``callable``: a function of a cvxpy
     expression returning the elementwise cost with cvxpy atoms (convex and non-increasing in x).
+    The exponential model costs only e^b at Δ = 0: give it minimum bounds (process capability), or
+    it may drive a cheap-to-tighten tolerance to zero.
     """
 
     kind: str
