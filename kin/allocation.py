@@ -532,6 +532,11 @@ class _Problem:
         if bad.size:
             i, k = bad[0]
             raise ValueError(f"bounds: min {lo[i, k]:g} exceeds max {hi[i, k]:g} for {param_labels(robot)[i, k]}")
+        zero = np.argwhere((hi <= 0) & (ref > 0) & np.isnan(F))
+        if zero.size:
+            i, k = zero[0]
+            raise ValueError(f"bounds: the max of {param_labels(robot)[i, k]} must be > 0 (a certain parameter has "
+                             "reference 0, a given one goes in fixed)")
         self.fixed_mask = np.isfinite(F)
         self.free_mask = (ref > 0) & ~self.fixed_mask
         if not self.free_mask.any():
