@@ -51,8 +51,7 @@ def slsqp_reference(robot, q, spec):
     res = optimize.minimize(lambda x: np.sum(1 / x), x0, jac=lambda x: -1 / x**2, method="SLSQP",
                             bounds=[(1e-3, 1e3)] * m, constraints=[{"type": "ineq", "fun": cons, "jac": jac}],
                             options={"maxiter": 2000, "ftol": 1e-12})
-    noeff = float(np.sum(prob.cost.value(prob.hi[prob.noeff_mask] / prob.ref[prob.noeff_mask])))
-    return res.fun + noeff, res.success
+    return res.fun + prob.noeff_cost(), res.success
 
 
 def main(argv=None) -> int:

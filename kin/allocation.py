@@ -39,8 +39,7 @@ COST_MODELS = ("reciprocal", "power", "exponential")
 DEFAULT_REFERENCE = Tolerances.from_mm_deg(a=0.05, d=0.05, alpha=0.01, theta=0.01)
 """The README's tolerances: a, d ±0.05 mm; α, θ ±0.01°."""
 DEFAULT_MAX_RELAX = 1000.0
-"""Without an upper bound a tolerance may grow to this multiple of its reference (parameters that
-do not affect the spec at all are set there)."""
+"""Without an upper bound a tolerance may grow to this multiple of its reference."""
 ACTIVE_RTOL = 1e-4
 """A pose is active (the spec binds there) when its error is within this fraction of the spec."""
 _KIND_SYMBOL = {"alpha": "α", "a": "a", "theta": "θ", "d": "d"}
@@ -343,8 +342,8 @@ class Allocation:
         baseline_factor: that scale factor.
         baseline_cost: its cost.
         status: ``(n, 4)`` per parameter: ``free``, ``at min``, ``at max``, ``fixed``, ``certain``
-            (reference 0, not allocated) or ``no effect`` (does not affect the spec at these poses:
-            set to its upper bound).
+            (reference 0, not allocated) or ``no effect`` (no first-order effect on the spec at these
+            poses: kept at its reference, clipped to its bounds — relaxing it would act at second order).
         lower_bound: a Lagrange dual bound on the optimal cost (weak duality, computed here).
         duality_gap: ``(cost − lower_bound) / cost``: the cost is within this of the global optimum.
         verification: a :class:`Verification`, or ``None`` when ``verify=False``.
@@ -384,8 +383,8 @@ class Allocation:
 
     @property
     def saving_effective(self) -> float:
-        """The saving counted over the parameters that affect the spec only (``no effect`` ones,
-        relaxed to their max here but scaled with the rest in the baseline, left out of both costs)."""
+        """The saving counted over the parameters that affect the spec only (``no effect`` ones, kept at
+        their reference here but scaled with the rest in the baseline, left out of both costs)."""
         B, Bb, ref = (t.as_array(self.robot.n) for t in (self.tolerances, self.baseline, self.reference))
         m = self.status == "no effect"
         if not m.any():
@@ -428,7 +427,7 @@ class Allocation:
         if loose:
             parts.append(f"relax {_join(loose, most)}")
         if noeff:
-            parts.append(f"{_join(noeff)} do{'es' if len(noeff) == 1 else ''} not matter here")
+            parts.append(f"{_join(noeff)} do{'es' if len(noeff) == 1 else ''} not matter here (kept at the reference)")
         sentence = ", ".join(parts[:2]) + "".join(f"; {p}" for p in parts[2:])
         change = f"{-self.saving:+.0%}".replace("-", "−")
         return f"{sentence}; cost {change} against uniform scaling of the reference (× {self.baseline_factor:.3g})."
@@ -463,12 +462,12 @@ class Allocation:
             cells = []
             for k, kind in enumerate(PARAM_NAMES):
                 v = B[i, k] * (180 / math.pi if kind in ("alpha", "theta") else 1e3)
-                mark = {"free": "", "at min": "↓", "at max": "↑", "fixed": "=", "certain": "0", "no effect": "∞"}[self.status[i, k]]
+                mark = {"free": "", "at min": "↓", "at max": "↑", "fixed": "=", "certain": "0", "no effect": "~"}[self.status[i, k]]
                 rr = f"×{r[i, k]:.3g}" if np.isfinite(r[i, k]) else ""
                 cells.append(f"{v:9.5f}{mark:1} {rr:<6}")
             lines.append(f"{i + 1:>4}  " + "".join(f"{c:<17}" for c in cells))
         lines.append("  marks: ↓ at its min bound, ↑ at its max bound, = fixed, 0 certain (reference 0), "
-                     "∞ no effect on the spec here (set to its max)")
+                     "~ no first-order effect on the spec here (kept at its reference)")
         eff = (f" ({self.saving_effective:.2%} over the parameters that affect the spec)"
                if (self.status == "no effect").any() else "")
         lines.append(f"cost {self.cost:.6g}; baseline (reference × {self.baseline_factor:.4g}) {self.baseline_cost:.6g}; "
@@ -484,7 +483,7 @@ class Allocation:
             lines.append(f"active orientation poses: {', '.join(str(int(k)) for k in self.active_orientation[:12]) or 'none'}")
         noeff = labels[self.status == "no effect"]
         if noeff.size:
-            lines.append(f"no effect on the spec at these poses (set to the max): {', '.join(noeff)}")
+            lines.append(f"no first-order effect on the spec at these poses (kept at the reference): {', '.join(noeff)}")
         if self.verification is not None:
             lines.append(self.verification.summary())
         return "\n".join(lines)
@@ -558,6 +557,8 @@ class _Problem:
         self.noeff_mask[np.flatnonzero(free)[noeff_free]] = True
         self.noeff_mask = self.noeff_mask.reshape(n, 4)
         self.var_mask = self.free_mask & ~self.noeff_mask  # the optimisation variables
+        # first order cannot see them: keep them where they are (a large value would act at second order)
+        self.noeff_value = np.clip(ref, lo, hi)
         self._cvx = None
         self.chi2 = float(stats.chi2.ppf(self.confidence, 3)) if method == "statistical" else 1.0
 
@@ -590,9 +591,13 @@ class _Problem:
     def full(self, x: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """Full ``(n, 4)`` tolerances with relative tolerances ``x`` on ``mask``, the rest as fixed/no effect."""
         B = self.F.copy()
-        B[self.noeff_mask] = self.hi[self.noeff_mask]
+        B[self.noeff_mask] = self.noeff_value[self.noeff_mask]
         B[mask] = np.asarray(x) * self.ref[mask]
         return B
+
+    def noeff_cost(self) -> float:
+        m = self.noeff_mask
+        return float(np.sum(self.W[m] * self.cost.value(self.noeff_value[m] / self.ref[m]))) if m.any() else 0.0
 
     def cost_of(self, B: np.ndarray) -> float:
         x = B[self.free_mask] / self.ref[self.free_mask]
@@ -633,7 +638,7 @@ class _Problem:
         s = cp.Parameter(nonneg=True, name="spec")
         so = cp.Parameter(nonneg=True, name="orientation_spec")
         Bfix = self.F.ravel().copy()
-        Bfix[self.noeff_mask.ravel()] = self.hi.ravel()[self.noeff_mask.ravel()]
+        Bfix[self.noeff_mask.ravel()] = self.noeff_value.ravel()[self.noeff_mask.ravel()]
         lo = self.lo.ravel()[vm] / ref
         hi = self.hi.ravel()[vm] / ref
         w = self.W.ravel()[vm]
@@ -756,7 +761,7 @@ class _Problem:
                 prices.append(2 * S * np.trace(lam, axis1=1, axis2=2) / scale**2)
         kappa = 1 if self.method == "worst_case" else 2
         inner = _min_1d(self.cost, cv["w"], b, kappa, cv["lo"], cv["hi"])
-        noeff_cost = float(np.sum(self.W[self.noeff_mask] * self.cost.value(self.hi[self.noeff_mask] / self.ref[self.noeff_mask])))
+        noeff_cost = self.noeff_cost()
         return float(inner.sum() + const + noeff_cost), prices
 
 

@@ -166,7 +166,7 @@ def test_not_beaten_by_random_feasible_starts_or_slsqp_on_puma(puma, named):
 
 
 def _noeff_cost(prob):
-    return float(np.sum(prob.W[prob.noeff_mask] * prob.cost.value(prob.hi[prob.noeff_mask] / prob.ref[prob.noeff_mask])))
+    return prob.noeff_cost()
 
 
 def test_shadow_prices_match_finite_differences(puma, sample):
@@ -245,8 +245,8 @@ def test_infeasible_spec_names_the_smallest_achievable(puma, named):
 
 def test_saving_is_non_negative_and_positive_on_puma(puma, named, sample):
     al = A.allocate(puma, named, S, verify=False)
-    assert al.saving > 0.05  # 13 % on the README's named poses
-    assert al.saving_effective > 0.05  # and 9 % without θ6, which has no effect on the tool point
+    assert al.saving > 0.05  # 10.9 % on the README's named poses
+    assert al.saving_effective > 0.05  # and 9.6 % without θ6, which has no first-order effect on the tool point
     rng = np.random.default_rng(0)
     for _ in range(4):
         w = rng.uniform(0.2, 5.0, (6, 4))
