@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -702,11 +703,17 @@ class _Problem:
         prob = cv["prob"]
         t0 = time.perf_counter()
         solver = "CLARABEL"
-        try:
-            prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-11, tol_gap_rel=1e-11, tol_feas=1e-11, tol_ktratio=1e-9)
-        except cp.error.SolverError:
-            solver = "SCS"
-            prob.solve(solver=cp.SCS, eps=1e-9, max_iters=100_000)
+        with warnings.catch_warnings():
+            # tight tolerances first (the optimum's tolerances, not only its cost, to ~1e-7); if Clarabel
+            # stops short of them, its default tolerances; the dual bound computed here tells the quality
+            warnings.simplefilter("ignore", UserWarning)
+            try:
+                prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-11, tol_gap_rel=1e-11, tol_feas=1e-11, tol_ktratio=1e-9)
+                if prob.status != "optimal":
+                    prob.solve(solver=cp.CLARABEL)
+            except cp.error.SolverError:
+                solver = "SCS"
+                prob.solve(solver=cp.SCS, eps=1e-9, max_iters=100_000)
         if prob.status not in ("optimal", "optimal_inaccurate") or cv["xv"].value is None:
             raise RuntimeError(f"the solver ({solver}) did not solve the allocation problem: status {prob.status}")
         elapsed = time.perf_counter() - t0
