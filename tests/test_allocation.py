@@ -60,6 +60,10 @@ def test_meets_the_spec_at_every_pose_recomputed_with_worst_case(puma, sample):
     assert al.active.size >= 1 and np.all(e[al.active] >= S * (1 - A.ACTIVE_RTOL))
     assert al.duality_gap < 1e-6
     assert isinstance(al.tolerances, kin.Tolerances) and np.shape(al.tolerances.a) == (6,)
+    text = al.summary()
+    assert "Δa [mm]" in text and "Δθ [deg]" in text and "duality gap" in text and "saving" in text
+    row2 = next(line for line in text.splitlines() if line.startswith("   2  "))
+    assert f"{al.tolerances.a[1] * 1e3:.5f}" in row2 and f"{math.degrees(al.tolerances.theta[1]):.5f}" in row2
 
 
 def test_statistical_meets_the_ellipsoid_spec(puma, sample):
