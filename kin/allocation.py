@@ -547,6 +547,7 @@ class _Problem:
         G = param_jacobian(robot, self.q).reshape(self.q.shape[0], 6, n * 4)
         self.G = G
         free = self.free_mask.ravel()
+
         def negligible(rows):
             infl = np.linalg.norm(G[:, rows, free], axis=1).max(axis=0) * ref.ravel()[free]
             return infl <= 1e-10 * max(infl.max(), 1e-300)
@@ -558,6 +559,9 @@ class _Problem:
         self.noeff_mask[np.flatnonzero(free)[noeff_free]] = True
         self.noeff_mask = self.noeff_mask.reshape(n, 4)
         self.var_mask = self.free_mask & ~self.noeff_mask  # the optimisation variables
+        if not self.var_mask.any():
+            raise ValueError("nothing to allocate: no uncertain parameter has a first-order effect on the spec at "
+                             f"these poses ({', '.join(self.labels[self.noeff_mask])})")
         # first order cannot see them: keep them where they are (a large value would act at second order)
         self.noeff_value = np.clip(ref, lo, hi)
         self._cvx = None
@@ -575,6 +579,7 @@ class _Problem:
             ori = np.linalg.norm(e[..., 3:], axis=-1) if self.orientation else None
             return pos, ori
         var = flat**2 / 3.0
+
         def radius(Gb):
             C = np.einsum("kij,...j,klj->...kil", Gb, var, Gb)
             return math.sqrt(self.chi2) * np.sqrt(np.clip(np.linalg.eigvalsh(C)[..., -1], 0, None))

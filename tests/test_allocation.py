@@ -364,6 +364,12 @@ def test_bad_inputs_raise_clear_errors(puma, named, kwargs, message):
         A.allocate(puma, named, args.pop("spec"), verify=False, **args)
 
 
+def test_no_parameter_with_an_effect_is_an_error(planar):
+    # α2 rotates about the x2 axis, which passes through the tool point of planar2
+    with pytest.raises(ValueError, match="no uncertain parameter has a first-order effect.*α2"):
+        A.allocate(planar, np.radians([30, 60]), S, reference=kin.Tolerances(alpha=[0, 1e-4]))
+
+
 def test_import_kin_does_not_import_cvxpy():
     code = "import sys, kin; print('cvxpy' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
