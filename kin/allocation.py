@@ -407,31 +407,37 @@ class Allocation:
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(ref > 0, self.tolerances.as_array(self.robot.n) / ref, np.nan)
 
-    def conclusion(self, what: str | None = None, threshold: float = 0.05, most: int = 6) -> str:
-        """One sentence: which tolerances to tighten and relax against the reference (by more than
-        ``threshold``, the ``most`` largest changes named), and the saving against uniform scaling."""
+    def conclusion(self, what: str | None = None, threshold: float = 0.2, most: int = 6) -> str:
+        """One sentence: which tolerances to tighten and which to relax against uniform scaling of the
+        reference (by more than ``threshold``; the ``most`` largest named, each with its factor
+        against the reference), and the saving against uniform scaling."""
         labels = param_labels(self.robot)
         r = self.ratio
-        free = np.isin(self.status, ("free", "at min", "at max", "no effect")) & np.isfinite(r)
-        order = np.argsort(np.where(free, r, np.inf), axis=None)
-        tight = [f"{labels.flat[i]} (×{r.flat[i]:.2g})" for i in order if free.flat[i] and r.flat[i] < 1 - threshold]
-        order = np.argsort(np.where(free, -r, np.inf), axis=None)
-        loose = [f"{labels.flat[i]} (×{r.flat[i]:.2g})" for i in order
-                 if free.flat[i] and r.flat[i] > 1 + threshold and self.status.flat[i] != "no effect"]
+        s = self.baseline_factor
+        free = np.isin(self.status, ("free", "at min", "at max")) & np.isfinite(r)
+        rel = np.where(free, r / s, 1.0)
+        order = np.argsort(rel, axis=None)
+        tight = [f"{labels.flat[i]} (×{r.flat[i]:.2g})" for i in order if free.flat[i] and rel.flat[i] < 1 - threshold]
+        loose = [f"{labels.flat[i]} (×{r.flat[i]:.2g})" for i in order[::-1] if free.flat[i] and rel.flat[i] > 1 + threshold]
         noeff = [labels.flat[i] for i in range(r.size) if self.status.flat[i] == "no effect"]
         K = self.q.shape[0]
         what = what or (f"these {K} poses" if K > 1 else "this pose")
         spec = (f"{self.spec * 1e3:.3g} mm" if self.method == "worst_case"
                 else f"a {self.confidence:.0%} ellipsoid radius of {self.spec * 1e3:.3g} mm")
-        parts = [f"To meet {spec} over {what}"]
-        parts.append(f"tighten {_join(tight, most)}" if tight else "tighten nothing")
-        if loose:
-            parts.append(f"relax {_join(loose, most)}")
+        head = f"To meet {spec} over {what}"
+        if tight or loose:
+            head += (f", where uniform scaling would put every tolerance at × {s:.3g} of the reference, "
+                     + ", and ".join(p for p in (f"tighten {_join(tight, most)}" if tight else "",
+                                                 f"relax {_join(loose, most)}" if loose else "") if p)
+                     + f" (the others within {threshold:.0%} of uniform)")
+        else:
+            head += f", scale the reference by about × {s:.3g}"
+        parts = [head]
         if noeff:
             parts.append(f"{_join(noeff)} do{'es' if len(noeff) == 1 else ''} not matter here (kept at the reference)")
-        sentence = ", ".join(parts[:2]) + "".join(f"; {p}" for p in parts[2:])
         change = f"{-self.saving:+.0%}".replace("-", "−")
-        return f"{sentence}; cost {change} against uniform scaling of the reference (× {self.baseline_factor:.3g})."
+        parts.append(f"cost {change} against uniform scaling")
+        return "; ".join(parts) + "."
 
     def table(self) -> list[dict]:
         """Per link: allocated Δα, Δa, Δθ, Δd in deg / mm, with the reference and the status."""
