@@ -169,6 +169,18 @@ def test_not_beaten_by_random_feasible_starts_or_slsqp_on_puma(puma, named):
         assert res.fun == pytest.approx(own, rel=1e-4)
 
 
+def test_statistical_not_beaten_by_random_feasible_directions(puma, sample):
+    # the ellipsoid radius is positively homogeneous in Δ too: every ray has its feasible cost
+    al = A.allocate(puma, sample[:6], S, method="statistical", verify=False)
+    prob = A._Problem(puma, sample[:6], "statistical", 0.95, False, None, "reciprocal", None, None, None)
+    m = int(prob.var_mask.sum())
+    rng = np.random.default_rng(8)
+    y_opt = np.log(al.tolerances.as_array(6)[prob.var_mask] / prob.ref[prob.var_mask])
+    costs = [_relative_cost(al, prob, y_opt + rng.normal(0, sd, m)) for sd in (0.01, 0.1, 1.0) for _ in range(100)]
+    assert min(costs) >= al.cost * (1 - 1e-9)
+    assert al.lower_bound <= al.cost and al.duality_gap < 1e-6
+
+
 def _noeff_cost(prob):
     return prob.noeff_cost()
 
