@@ -82,18 +82,18 @@ def _per_link(option: str, values, n: int):
     return list(values)
 
 
-def _poses(robot, args) -> tuple[np.ndarray, str]:
+def _poses(robot, args) -> tuple[np.ndarray, str, list[str] | None]:
     from kin import workspace
 
     if args.workspace is not None:
         if args.workspace < 1:
             raise ValueError(f"--workspace: expected a number of poses >= 1, got {args.workspace}")
-        return workspace.sample(robot, args.workspace, seed=args.seed), f"a {args.workspace}-pose workspace sample"
+        return workspace.sample(robot, args.workspace, seed=args.seed), f"a {args.workspace}-pose workspace sample", None
     if args.poses == "named":
         if not robot.named_poses:
             raise ValueError(f"--poses named: {robot.name} has no named poses; give a CSV file or --workspace N")
         names = list(robot.named_poses)
-        return np.array([robot.named_poses[k] for k in names]), f"the named poses ({', '.join(names)})"
+        return np.array([robot.named_poses[k] for k in names]), f"the named poses ({', '.join(names)})", names
     path = Path(args.poses)
     if not path.is_file():
         raise ValueError(f"--poses: {args.poses!r} is neither 'named' nor a readable file")
@@ -116,7 +116,7 @@ def _poses(robot, args) -> tuple[np.ndarray, str]:
     if not np.isfinite(raw).all():
         raise ValueError(f"--poses {path.name}: values must be finite")
     q = np.where(robot.is_revolute, np.radians(raw), raw * 1e-3)
-    return q, f"the {len(rows)} poses of {path.name}"
+    return q, f"the {len(rows)} poses of {path.name}", None
 
 
 def _options(robot, args) -> dict:
@@ -197,7 +197,7 @@ def run(args) -> int:
     out = Path(args.out)
     _check_out(out, args.force)
     robot = robot_from_args(args)
-    q, where = _poses(robot, args)
+    q, where, names = _poses(robot, args)
     opts = _options(robot, args)
     spec = args.spec_mm * 1e-3
     if args.pareto is not None:
@@ -226,7 +226,7 @@ def run(args) -> int:
             raise ValueError(f"--grades: {exc}") from None
     par = kin.pareto(robot, q, specs, **{k: v for k, v in opts.items()})
     out.mkdir(parents=True, exist_ok=True)
-    summary = _write(out, al, par, where, robot, args, graded)
+    summary = _write(out, al, par, where, robot, args, graded, names)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -239,7 +239,7 @@ def run(args) -> int:
     return 0
 
 
-def _write(out: Path, al, par, where: str, robot, args, graded=None) -> dict:
+def _write(out: Path, al, par, where: str, robot, args, graded=None, names=None) -> dict:
     from kin.allocation import param_labels
 
     ver = al.verification
@@ -258,11 +258,11 @@ def _write(out: Path, al, par, where: str, robot, args, graded=None) -> dict:
     with (out / "poses.csv").open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         qcols = [f"q{j + 1}_{'deg' if robot.is_revolute[j] else 'mm'}" for j in range(robot.n)]
-        w.writerow(["pose", *qcols, "error_mm", "active", "shadow_price_per_um"])
+        w.writerow(["pose", "name", *qcols, "error_mm", "active", "shadow_price_per_um"])
         qd = np.where(robot.is_revolute, np.degrees(al.q), al.q * 1e3)
         act = set(al.active.tolist())
         for k in range(al.q.shape[0]):
-            w.writerow([k, *(f"{v:.6g}" for v in qd[k]), f"{al.per_pose_error[k] * 1e3:.8g}", int(k in act),
+            w.writerow([k, names[k] if names else "", *(f"{v:.6g}" for v in qd[k]), f"{al.per_pose_error[k] * 1e3:.8g}", int(k in act),
                         f"{al.shadow_price[k] * 1e-6:.6g}"])
     with (out / "pareto.csv").open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
@@ -281,7 +281,8 @@ def _write(out: Path, al, par, where: str, robot, args, graded=None) -> dict:
         "cost_model": al.cost_model.label, "cost": al.cost, "baseline_cost": al.baseline_cost,
         "baseline_factor": al.baseline_factor, "saving": al.saving, "saving_effective": al.saving_effective,
         "duality_gap": al.duality_gap, "lower_bound": al.lower_bound, "solver": al.solver,
-        "active_poses": al.active.tolist(), "shadow_price_per_um": al.total_shadow_price * 1e-6,
+        "active_poses": al.active.tolist(),
+        "active_pose_names": [names[k] for k in al.active] if names else None, "shadow_price_per_um": al.total_shadow_price * 1e-6,
         "no_effect": [str(x) for x in labels[al.status == "no effect"]],
         "tolerances": al.tolerances.to_mm_deg(), "baseline": al.baseline.to_mm_deg(), "conclusion": al.conclusion(where),
         "verification": {
@@ -328,7 +329,8 @@ def _write(out: Path, al, par, where: str, robot, args, graded=None) -> dict:
            "", "## Active poses", "", "| pose | joints [deg/mm] | error [mm] | shadow price [/µm] |", "|---|---|---|---|"]
     qd = np.where(robot.is_revolute, np.degrees(al.q), al.q * 1e3)
     for k in al.active:
-        md.append(f"| {int(k)} | {' '.join(f'{v:.1f}' for v in qd[k])} | {al.per_pose_error[k] * 1e3:.5f} | "
+        label = f"{int(k)} ({names[k]})" if names else f"{int(k)}"
+        md.append(f"| {label} | {' '.join(f'{v:.1f}' for v in qd[k])} | {al.per_pose_error[k] * 1e3:.5f} | "
                   f"{al.shadow_price[k] * 1e-6:.4g} |")
     if graded is not None:
         gt = graded.tolerances.as_array(robot.n)
