@@ -323,7 +323,7 @@ def _write(out: Path, al, par, where: str, robot, args, graded=None, names=None)
            f"- saving against uniform scaling: {al.saving:.1%}"
            + (f" ({al.saving_effective:.1%} counting only the parameters that affect the spec; "
               f"{', '.join(summary['no_effect'])} {'has' if len(summary['no_effect']) == 1 else 'have'} no effect at these "
-              "poses to first order and is kept at its reference)" if summary["no_effect"] else ""),
+              "poses to first order and is not tightened)" if summary["no_effect"] else ""),
            f"- optimality: dual lower bound {al.lower_bound:.6g}, duality gap {al.duality_gap:.1e} (global optimum to that precision)",
            f"- relaxing the spec by 1 µm saves {al.total_shadow_price * 1e-6:.4g}",
            "", "## Active poses", "", "| pose | joints [deg/mm] | error [mm] | shadow price [/µm] |", "|---|---|---|---|"]

@@ -344,7 +344,8 @@ class Allocation:
         baseline_cost: its cost.
         status: ``(n, 4)`` per parameter: ``free``, ``at min``, ``at max``, ``fixed``, ``certain``
             (reference 0, not allocated) or ``no effect`` (no first-order effect on the spec at these
-            poses: kept at its reference, clipped to its bounds — relaxing it would act at second order).
+            poses: not tightened, kept at its reference or at the baseline's scale, the looser, within
+            its bounds; relaxing it further would act at second order).
         lower_bound: a Lagrange dual bound on the optimal cost (weak duality, computed here).
         duality_gap: ``(cost − lower_bound) / cost``: the cost is within this of the global optimum.
         verification: a :class:`Verification`, or ``None`` when ``verify=False``.
@@ -384,8 +385,8 @@ class Allocation:
 
     @property
     def saving_effective(self) -> float:
-        """The saving counted over the parameters that affect the spec only (``no effect`` ones, kept at
-        their reference here but scaled with the rest in the baseline, left out of both costs)."""
+        """The saving counted over the parameters that affect the spec only (``no effect`` ones, not
+        tightened here but scaled with the rest in the baseline, left out of both costs)."""
         B, Bb, ref = (t.as_array(self.robot.n) for t in (self.tolerances, self.baseline, self.reference))
         m = self.status == "no effect"
         if not m.any():
@@ -434,7 +435,7 @@ class Allocation:
             head += f", scale the reference by about × {s:.3g}"
         parts = [head]
         if noeff:
-            parts.append(f"{_join(noeff)} do{'es' if len(noeff) == 1 else ''} not matter here (kept at the reference)")
+            parts.append(f"{_join(noeff)} do{'es' if len(noeff) == 1 else ''} not matter here (not tightened)")
         change = f"{-self.saving:+.0%}".replace("-", "−")
         parts.append(f"cost {change} against uniform scaling")
         return "; ".join(parts) + "."
@@ -474,7 +475,7 @@ class Allocation:
                 cells.append(f"{v:9.5f}{mark:1} {rr:<6}")
             lines.append(f"{i + 1:>4}  " + "".join(f"{c:<17}" for c in cells))
         lines.append("  marks: ↓ at its min bound, ↑ at its max bound, = fixed, 0 certain (reference 0), "
-                     "~ no first-order effect on the spec here (kept at its reference)")
+                     "~ no first-order effect on the spec here (not tightened)")
         eff = (f" ({self.saving_effective:.2%} over the parameters that affect the spec)"
                if (self.status == "no effect").any() else "")
         lines.append(f"cost {self.cost:.6g}; baseline (reference × {self.baseline_factor:.4g}) {self.baseline_cost:.6g}; "
@@ -490,7 +491,8 @@ class Allocation:
             lines.append(f"active orientation poses: {', '.join(str(int(k)) for k in self.active_orientation[:12]) or 'none'}")
         noeff = labels[self.status == "no effect"]
         if noeff.size:
-            lines.append(f"no first-order effect on the spec at these poses (kept at the reference): {', '.join(noeff)}")
+            lines.append(f"no first-order effect on the spec at these poses (not tightened: at the reference or the "
+                         f"baseline's scale, the looser): {', '.join(noeff)}")
         if self.verification is not None:
             lines.append(self.verification.summary())
         return "\n".join(lines)
@@ -568,7 +570,7 @@ class _Problem:
         if not self.var_mask.any():
             raise ValueError("nothing to allocate: no uncertain parameter has a first-order effect on the spec at "
                              f"these poses ({', '.join(self.labels[self.noeff_mask])})")
-        # first order cannot see them: keep them where they are (a large value would act at second order)
+        # first order cannot see them: not tightened (set per spec in solve; a large value would act at second order)
         self.noeff_value = np.clip(ref, lo, hi)
         self._cvx = None
         self.chi2 = float(stats.chi2.ppf(self.confidence, 3)) if method == "statistical" else 1.0
@@ -650,7 +652,8 @@ class _Problem:
         s = cp.Parameter(nonneg=True, name="spec")
         so = cp.Parameter(nonneg=True, name="orientation_spec")
         Bfix = self.F.ravel().copy()
-        Bfix[self.noeff_mask.ravel()] = self.noeff_value.ravel()[self.noeff_mask.ravel()]
+        # parameters without a first-order effect are left out of the cones (their < 1e-10 share is
+        # restored by the polish below; dropping it only relaxes the problem, so the dual bound holds)
         lo = self.lo.ravel()[vm] / ref
         hi = self.hi.ravel()[vm] / ref
         w = self.W.ravel()[vm]
@@ -700,11 +703,20 @@ class _Problem:
             raise ValueError("cost: the cost model is not convex and non-increasing in the tolerance (DCP check failed)")
         self._cvx = dict(prob=prob, x=x, xv=xv, s=s, so=so, cons=cons, data=data, lo=lo, hi=hi, w=w, spec0=spec0, ospec0=ospec0)
 
+    def baseline_factor(self, spec, ospec) -> float:
+        """The uniform scale of the reference (clipped to the bounds) that just meets the spec."""
+        smax = float(np.max(self.hi[self.var_mask] / self.ref[self.var_mask]))
+        return self.scale_to_fit(np.ones(int(self.var_mask.sum())), spec, ospec, smax)
+
     def solve(self, spec: float, ospec: float | None) -> dict:
         import cvxpy as cp
 
         if self._cvx is None:
             self._build(spec, ospec)
+        # no-effect parameters: at their reference, or scaled with the baseline when that is looser
+        # (so that the allocation never costs more than uniform scaling)
+        sb = self.baseline_factor(spec, ospec)
+        self.noeff_value = np.clip(max(1.0, sb) * self.ref, self.lo, self.hi)
         cv = self._cvx
         cv["s"].value = spec / cv["spec0"]
         cv["so"].value = (ospec / cv["ospec0"]) if self.orientation else 1.0
@@ -754,7 +766,7 @@ class _Problem:
                 duals.append(np.einsum("kij,kj,klj->kil", V, np.clip(wv, 0, None), V))
             else:
                 duals.append(np.clip(np.asarray(c.dual_value, float).ravel(), 0, None))
-        return dict(x=x, duals=duals, solver=solver, time=elapsed, status=prob.status)
+        return dict(x=x, duals=duals, solver=solver, time=elapsed, status=prob.status, baseline_factor=sb)
 
     def dual_bound(self, x, duals, spec, ospec) -> tuple[float, list[np.ndarray]]:
         """Lagrange dual bound on the optimal cost and per-pose shadow prices (per m / per rad)."""
@@ -821,12 +833,14 @@ def _finish(prob: _Problem, spec, ospec, sol, verify, n_samples, seed, max_verif
     cost = prob.cost_of(B)
     lower, prices = prob.dual_bound(x, sol["duals"], spec, ospec)
     # the baseline: the reference scaled uniformly (clipped to the bounds) to just meet the spec
-    ones = np.ones(int(prob.var_mask.sum()))
-    smax = float(np.max(prob.hi[prob.var_mask] / prob.ref[prob.var_mask]))
-    sb = prob.scale_to_fit(ones, spec, ospec, smax)
+    sb = sol["baseline_factor"]
     Bb = prob.F.copy()
     Bb[prob.free_mask] = np.clip(sb * prob.ref, prob.lo, prob.hi)[prob.free_mask]
     base_cost = prob.cost_of(Bb)
+    if cost > base_cost:  # the solver stopped short (e.g. every tolerance at its max): the baseline is better
+        x = Bb[prob.var_mask] / prob.ref[prob.var_mask]
+        B = prob.full(x, prob.var_mask)
+        cost = prob.cost_of(B)
     pos, ori = prob.errors(B)
     active = np.flatnonzero(pos >= spec * (1 - ACTIVE_RTOL))
     active_o = np.flatnonzero(ori >= ospec * (1 - ACTIVE_RTOL)) if ori is not None else np.array([], int)

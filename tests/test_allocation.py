@@ -272,6 +272,15 @@ def test_saving_is_non_negative_and_positive_on_puma(puma, named, sample):
             assert _relerr_ok(a)
 
 
+def test_saving_is_non_negative_when_the_spec_is_loose(planar):
+    # a 1 m spec: every tolerance ends at its max, as does the baseline; α2 has no effect at this pose
+    for method in ("worst_case", "statistical"):
+        al = A.allocate(planar, np.radians([30, 60]), 1.0, method=method, verify=False)
+        assert al.saving >= 0 and al.saving_effective >= -1e-12
+        assert al.status[1, 0] == "no effect"
+        assert al.tolerances.alpha[1] == pytest.approx(al.baseline.alpha[1])  # scaled like the baseline: looser
+
+
 def _relerr_ok(a):
     return a.duality_gap < 1e-5
 
