@@ -337,7 +337,8 @@ class Allocation:
         per_pose_orientation: ``(K,)`` the same for orientation (rad), or ``None``.
         active: indices of the poses where the position spec binds.
         active_orientation: indices where the orientation spec binds (empty without one).
-        shadow_price: ``(K,)`` −d cost / d spec contributed by each pose's constraint, per metre.
+        shadow_price: ``(K,)`` −d cost / d spec contributed by each pose's constraint, per metre
+            (the cost of the optimised tolerances: ``no effect`` parameters are not counted).
         orientation_shadow_price: ``(K,)`` the same per radian of orientation spec, or ``None``.
         baseline: the reference uniformly scaled (clipped to the bounds) to just meet the spec.
         baseline_factor: that scale factor.

@@ -185,6 +185,13 @@ def _noeff_cost(prob):
     return prob.noeff_cost()
 
 
+def _optimised_cost(al):
+    """The cost without the no-effect parameters (they follow the baseline's scale when it is looser)."""
+    m = al.status == "no effect"
+    B, ref = al.tolerances.as_array(al.robot.n), al.reference.as_array(al.robot.n)
+    return al.cost - float(np.sum(al.weights[m] * al.cost_model.value(B[m] / ref[m])))
+
+
 def test_shadow_prices_match_finite_differences(puma, sample):
     for method in ("worst_case", "statistical"):
         q = sample[:8]
@@ -192,7 +199,7 @@ def test_shadow_prices_match_finite_differences(puma, sample):
         h = 1e-3 * S
         a1 = A.allocate(puma, q, S + h, method=method, verify=False)
         am = A.allocate(puma, q, S - h, method=method, verify=False)
-        fd = (am.cost - a1.cost) / (2 * h)
+        fd = (_optimised_cost(am) - _optimised_cost(a1)) / (2 * h)
         assert a0.total_shadow_price == pytest.approx(fd, rel=2e-3), method
         assert np.all(a0.shadow_price >= 0)
 
