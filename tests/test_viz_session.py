@@ -439,3 +439,23 @@ def test_tour_steps_set_the_scene(s):
     assert s.panels["doe"].result is not None and s.errors == 0
     with pytest.raises(ValueError):
         tour.go(7)
+
+
+def test_allocation_fills_the_fields_and_the_readout_shows_the_spec(s):
+    t = s.panels["tolerances"]
+    t.spec_input.value = 0.4
+    s.guarded(t._on_allocate)(None)
+    settle(s)
+    al = t.allocation
+    assert al is not None and s.errors == 0
+    np.testing.assert_allclose(s.state.bounds, al.tolerances.as_array(6))
+    # the allocation meets the spec at this pose, as kin recomputes it
+    eg = kin.worst_case(s.state.robot, s.state.q, kin.Tolerances.from_array(s.state.bounds)).global_error
+    assert eg == pytest.approx(0.4e-3, rel=1e-5)
+    assert "**Spec 0.4 mm** (allocated): e_g here 0.400 mm, met ✓" in s.readout.content
+    assert "saving" in t.alloc_md.content and al.saving >= 0
+    assert t.link_dropdown.value == "link 1"
+    assert t.tol_inputs[0].value == pytest.approx(s.state.bounds[0, 1] * 1e3)
+    t.over.value = "the path"
+    s.guarded(t._on_allocate)(None)
+    assert "add at least two waypoints" in s.seen[-1][1]

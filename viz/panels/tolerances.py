@@ -19,6 +19,7 @@ TOL_FIELDS = (  # field, column of the (n, 4) table, display unit -> SI factor
     (limits.TOL_THETA, 2, math.pi / 180),
 )
 MODES = ("accuracy", "repeatability")
+ALLOCATE_OVER = ("the current pose", "the path", "a workspace sample (200 poses)")
 DISTRIBUTIONS = ("uniform", "normal")
 
 
@@ -62,6 +63,17 @@ class TolerancesPanel(Panel):
         redraw = g.add_button("draw another perturbed arm")
         s.on_click(redraw, self._on_redraw)
         self.allocation_folder = g.add_folder("allocate tolerances for a spec", expand_by_default=False)
+        with self.allocation_folder:
+            self.spec_input = g.add_number(limits.SPEC_MM.label, 0.5, min=limits.SPEC_MM.lo, max=limits.SPEC_MM.hi,
+                                           step=0.01, hint="the tool must stay within this e_g (eq. 11, worst case)")
+            s.bind(self.spec_input, limits.SPEC_MM.check, lambda v: None)
+            self.over = g.add_dropdown("over", list(ALLOCATE_OVER), initial_value=ALLOCATE_OVER[0])
+            s.bind(self.over, lambda v: limits.check_choice("over", v, ALLOCATE_OVER), lambda v: None)
+            run = g.add_button("allocate", hint="the cheapest tolerances (cost Σ Δref/Δ) meeting the spec")
+            s.on_click(run, self._on_allocate)
+            self.alloc_md = g.add_markdown("Finds the cheapest per-link tolerances whose first-order worst case "
+                                           "meets the spec (a convex program, solved to its global optimum).")
+        self.allocation = None
 
     # -- helpers -----------------------------------------------------------------------------------
     def _link_options(self) -> list[str]:
@@ -116,6 +128,50 @@ class TolerancesPanel(Panel):
     def _on_redraw(self, event) -> None:
         self.state.redraw()
         self.session.request("view")
+
+    def _on_allocate(self, event) -> None:
+        import kin
+
+        st = self.state
+        spec = limits.SPEC_MM.check(self.spec_input.value) * 1e-3
+        over = limits.check_choice("over", self.over.value, ALLOCATE_OVER)
+        robot = st.robot
+        if over == ALLOCATE_OVER[0]:
+            q = st.q[None].copy()
+        elif over == ALLOCATE_OVER[1]:
+            path = self.session.panels["path"].path
+            if path is None:
+                raise limits.FieldError("allocate over the path: add at least two waypoints in the Path tab first")
+            q = path.q[:: max(1, len(path) // 200)].copy()
+        else:
+            from kin import workspace
+
+            q = workspace.sample(robot, 200, seed=0, margin=0.05)
+
+        def run():
+            return kin.allocate(robot, q, spec, verify=False)
+
+        def done(al):
+            self.allocation = al
+            self.set_tolerances_si(al.tolerances.as_array(robot.n))
+            self.alloc_md.content = (
+                f"**Spec {spec * 1e3:g} mm over {over}** ({len(q)} pose{'s' if len(q) != 1 else ''}): cost "
+                f"{al.cost:.2f} against {al.baseline_cost:.2f} for the reference scaled uniformly "
+                f"(×{al.baseline_factor:.3g}): **saving {al.saving:.1%}**; the spec binds at "
+                f"{len(al.active)} pose{'s' if len(al.active) != 1 else ''}; duality gap {al.duality_gap:.1e}. "
+                "The fields above now hold the allocation (per link: choose a link in 'apply to').")
+
+        self.alloc_md.content = f"allocating for {spec * 1e3:g} mm over {over}…"
+        self.session.run_job("Allocation", run, done, client=getattr(event, "client", None))
+
+    def readout_extra(self, view) -> str:
+        al = self.allocation
+        if al is None or view.mode != "accuracy":
+            return ""
+        eg = view.accuracy.global_error
+        met = eg <= al.spec * (1 + 1e-9)
+        return (f"\n\n**Spec {al.spec * 1e3:g} mm** (allocated): e_g here {eg * 1e3:.3f} mm, "
+                + ("met ✓" if met else "**not met ✗** at this pose"))
 
     # -- hooks -------------------------------------------------------------------------------------
     def set_tolerances_si(self, bounds: np.ndarray) -> None:
