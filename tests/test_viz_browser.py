@@ -273,7 +273,12 @@ def test_path_plots_and_full_size(browser, app):
     titles = page.locator(".js-plotly-plot [class$=title] text")
     texts = [titles.nth(i).text_content() or "" for i in range(titles.count())]
     assert any("[s]" in t for t in texts) and any("[mm]" in t for t in texts), texts
-    (ARTIFACTS / "viewer-path.png").write_bytes(settled(page))
+    page.locator(".js-plotly-plot").first.scroll_into_view_if_needed()
+    png = settled(page)
+    (ARTIFACTS / "viewer-path.png").write_bytes(png)
+    px = scene_pixels(page, png)
+    purple = ((px[..., 2] > 0.55) & (px[..., 0] > 0.35) & (px[..., 0] < 0.7) & (px[..., 1] < 0.4)).mean()
+    assert purple > 1e-4, f"the path line is not in view ({purple:.5f})"
     # viser's expand control opens a plot full size
     plot = page.locator(".js-plotly-plot").first
     plot.hover()

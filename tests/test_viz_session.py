@@ -382,6 +382,9 @@ def test_calibration_panel_compensates_the_perturbed_arm(s):
     s.guarded(c._on_clear)(None)
     settle(s)
     assert s.calib is None and not any(n.visible for n in s.scene.calibrated.nodes)
+    s.panels["arm"].robot_dropdown.value = "ur5 (standard DH)"  # a new robot: built anew on first use
+    settle(s)
+    assert s.scene.calibrated is None
 
 
 class FakeClient:

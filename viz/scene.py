@@ -224,17 +224,21 @@ class SceneDrawer:
             self.nominal = _CylinderArm(s, "/armtol/nominal", robot, nom, NOMINAL_RGB, NOMINAL_JOINT_RGB, None)
             # thinner than the nominal arm: inside it where they coincide, showing where it deviates
             self.ghost = _CylinderArm(s, "/armtol/ghost", robot, nom, GHOST_RGB, GHOST_RGB, None, grow=0.8)
-            self.calibrated = _CylinderArm(s, "/armtol/calibrated", robot, nom, CALIBRATED_RGB, CALIBRATED_RGB,
-                                           0.6, grow=1.1)
         else:
             self.nominal = _MeshArm(s, "/armtol/nominal", self.meshes, nom.frames, NOMINAL_RGB, None)
             self.ghost = _MeshArm(s, "/armtol/ghost", self.meshes, nom.frames, GHOST_RGB, None, inset=0.004)
-            self.calibrated = _MeshArm(s, "/armtol/calibrated", self.meshes, nom.frames, CALIBRATED_RGB, 0.7,
-                                       inset=0.008)
+        self.calibrated = None  # made on first use: its meshes would only slow the page load
         self.tool_ball = s.add_icosphere("/armtol/nominal/tool", radius=0.008 * size, color=(30, 30, 30))
-        self._arm_nodes += [*self.nominal.nodes, *self.ghost.nodes, *self.calibrated.nodes, self.tool_ball]
-        for node in self.calibrated.nodes:
-            node.visible = False
+        self._arm_nodes += [*self.nominal.nodes, *self.ghost.nodes, self.tool_ball]
+
+    def _make_calibrated(self, sk: geometry.Skeleton):
+        s = self.scene
+        if self.meshes is None:
+            arm = _CylinderArm(s, "/armtol/calibrated", self.robot, sk, CALIBRATED_RGB, CALIBRATED_RGB, 0.6, grow=1.1)
+        else:
+            arm = _MeshArm(s, "/armtol/calibrated", self.meshes, sk.frames, CALIBRATED_RGB, 0.7, inset=0.008)
+        self._arm_nodes += arm.nodes
+        return arm
 
     # -- drawing -----------------------------------------------------------------------------------
     def atomic(self):
@@ -333,7 +337,9 @@ class SceneDrawer:
     def _draw_calibrated(self, view: View, show: bool) -> str:
         c = view.calibrated
         ok = show and c is not None and c.skeleton is not None
-        for node in self.calibrated.nodes:
+        if ok and self.calibrated is None:
+            self.calibrated = self._make_calibrated(c.skeleton)
+        for node in (self.calibrated.nodes if self.calibrated is not None else ()):
             _put(node, visible=ok)
         _put(self.calib_ellipsoid, visible=ok)
         _put(self.calib_rings, visible=ok)
@@ -376,10 +382,12 @@ class SceneDrawer:
                 batched_positions=P[idx], batched_scales=scales, batched_colors=ELLIPSOID_RGB, opacity=None,
                 lod="off", cast_shadow=False)
 
-    def camera_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(position, look_at) that show the whole arm, placed left of centre (the panel is on the right)."""
+    def camera_pose(self, q: np.ndarray, extra=None) -> tuple[np.ndarray, np.ndarray]:
+        """(position, look_at) that show the whole arm (and the ``extra (m, 3)`` points, a path say),
+        placed left of centre (the panel is on the right)."""
         sk = geometry.skeleton(self.robot, q)
-        pts = np.concatenate([sk.starts, sk.ends, [[0.0, 0.0, geometry.floor_height(self.robot)]]])
+        pts = np.concatenate([sk.starts, sk.ends, [[0.0, 0.0, geometry.floor_height(self.robot)]]]
+                             + ([np.asarray(extra, dtype=float).reshape(-1, 3)] if extra is not None else []))
         lo, hi = pts.min(0), pts.max(0)
         target = 0.5 * (lo + hi)
         extent = max(float(np.linalg.norm(hi - lo)), 0.3 * self.size)

@@ -263,7 +263,8 @@ class Session:
 
     def frame_camera(self, client) -> None:
         """Point ``client``'s camera at the whole arm."""
-        pos, target = self.scene.camera_pose(self.state.q)
+        path = self.panels["path"].errors
+        pos, target = self.scene.camera_pose(self.state.q, None if path is None else path.position)
         client.camera.position = tuple(pos)
         client.camera.look_at = tuple(target)
 

@@ -91,7 +91,8 @@ class DoePanel(Panel):
         def run():
             ex = fn()
             fit = ex.fit("full")
-            return ex, fit, conclusion(fit, ex), figures.doe_pareto_figure(fit), figures.doe_interactions_figure(fit)
+            return (ex, fit, conclusion(fit, ex), figures.doe_pareto_figure(fit, ex),
+                    figures.doe_interactions_figure(fit, ex))
 
         def done(result):
             ex, fit, text, fig1, fig2 = result
@@ -107,8 +108,10 @@ class DoePanel(Panel):
             self.md.content = (f"**{ex.response_label}**\n\nLevels: {levels_md}\n\n{text}\n\n" + "\n".join(rows))
             if self.plot_pareto is None:
                 with self.tab:
-                    self.plot_pareto = self.gui.add_plotly(fig1, aspect=1.1, config=figures.PLOTLY_CONFIG)
-                    self.plot_interactions = self.gui.add_plotly(fig2, aspect=1.0, config=figures.PLOTLY_CONFIG)
+                    self.plot_pareto = self.gui.add_plotly(fig1, aspect=figures.VISER_ASPECT["doe_pareto"],
+                                                           config=figures.PLOTLY_CONFIG)
+                    self.plot_interactions = self.gui.add_plotly(fig2, aspect=figures.VISER_ASPECT["doe_interactions"],
+                                                                 config=figures.PLOTLY_CONFIG)
             else:
                 self.plot_pareto.figure, self.plot_interactions.figure = fig1, fig2
 

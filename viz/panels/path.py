@@ -40,6 +40,7 @@ class PathPanel(Panel):
         self.path = None
         self.errors = None  # kin.trajectory.PathErrors of self.path
         self._plotted = None  # (errors, exaggeration, speed) last sent to the plots
+        self._framed = None  # the waypoints the camera was last framed for
         self.md = g.add_markdown("No waypoints yet: set a pose in the Arm tab, then add it.")
         add = g.add_button("add current pose as waypoint")
         s.on_click(add, self._on_add)
@@ -91,6 +92,11 @@ class PathPanel(Panel):
         key = (id(self.errors), view.exaggeration, self.speed)
         if self.errors is None or key == self._plotted:
             return
+        framed = (len(self.waypoints), tuple(np.round(self.waypoints[-1], 9)))
+        if framed != self._framed:  # a new path: show all of it
+            self._framed = framed
+            for c in s.clients():
+                s.frame_camera(c)
         self._plotted = key
         # at most PLOT_POINTS samples in a plot: enough for the eye, and a plot is JSON sent to the browser
         idx = np.unique(np.linspace(0, len(self.errors) - 1, min(len(self.errors), PLOT_POINTS)).round().astype(int))
@@ -99,8 +105,10 @@ class PathPanel(Panel):
         fig2 = figures.path_projection_figure(pe, view.exaggeration)
         if self.plot_errors is None:
             with self.tab:
-                self.plot_errors = self.gui.add_plotly(fig1, aspect=1.1, config=figures.PLOTLY_CONFIG)
-                self.plot_projection = self.gui.add_plotly(fig2, aspect=0.8, config=figures.PLOTLY_CONFIG)
+                self.plot_errors = self.gui.add_plotly(fig1, aspect=figures.VISER_ASPECT["path_errors"],
+                                                       config=figures.PLOTLY_CONFIG)
+                self.plot_projection = self.gui.add_plotly(fig2, aspect=figures.VISER_ASPECT["path_projection"],
+                                                           config=figures.PLOTLY_CONFIG)
         else:
             self.plot_errors.figure, self.plot_projection.figure = fig1, fig2
 
