@@ -212,23 +212,23 @@ def _modified_offsets() -> np.ndarray:
     return O
 
 
-def _matches(robot: kin.DHRobot, preset: kin.DHRobot) -> bool:
-    return (
-        robot.n == preset.n
-        and robot.joint_types == preset.joint_types
-        and robot.convention == preset.convention
-        and bool(np.all(np.abs(robot.a - preset.a) <= _LEN_TOL))
-        and bool(np.all(np.abs(robot.d - preset.d) <= _LEN_TOL))
-        and bool(np.all(np.abs(np.angle(np.exp(1j * (robot.alpha - preset.alpha)))) <= _ANG_TOL))
-    )
+@functools.lru_cache(maxsize=2)
+def _preset_geometry(convention: str) -> tuple[str, np.ndarray, np.ndarray, np.ndarray]:
+    p = kin.puma560(convention)
+    return p.joint_types, p.a.copy(), p.d.copy(), p.alpha.copy()
 
 
 def is_puma560(robot: kin.DHRobot) -> bool:
     """True when ``robot``'s a, d and alpha are within 5 mm / 1 deg of armtol's PUMA 560 preset of its
     convention (decided by geometry, not by name; joint offsets theta, base and tool are free)."""
-    if robot.convention == "standard":
-        return _matches(robot, kin.puma560("standard"))
-    return _matches(robot, kin.puma560("modified"))
+    joint_types, a, d, alpha = _preset_geometry(robot.convention)
+    return (
+        robot.n == a.shape[0]
+        and robot.joint_types == joint_types
+        and bool(np.all(np.abs(robot.a - a) <= _LEN_TOL))
+        and bool(np.all(np.abs(robot.d - d) <= _LEN_TOL))
+        and bool(np.all(np.abs(np.angle(np.exp(1j * (robot.alpha - alpha)))) <= _ANG_TOL))
+    )
 
 
 def arm_meshes(robot: kin.DHRobot, max_faces: int = DEFAULT_MAX_FACES) -> ArmMeshes | None:
