@@ -131,6 +131,21 @@ def test_triangle_budget_and_arrays():
         np.testing.assert_allclose(V.max(0), Vf.max(0), atol=0.002)
 
 
+def test_mesh_bounds_contain_every_vertex_and_the_pedestal_foot():
+    robot = kin.puma560()
+    arm = vm.arm_meshes(robot)
+    rng = np.random.default_rng(RNG_SEED + 5)
+    poses = vm.mesh_poses(arm, kin.link_frames(robot, _random_q(rng, 3)))
+    lo, hi = vm.mesh_bounds(arm, poses)
+    pts = np.concatenate([V.astype(float) @ P[k, :3, :3].T + P[k, :3, 3]
+                          for P in poses for k, V in enumerate(arm.vertices)])
+    assert (pts >= lo - 1e-9).all() and (pts <= hi + 1e-9).all()
+    # the pedestal stands on the mounting surface, d1 = 671.83 mm below the shoulder (frame 0)
+    assert lo[2] == pytest.approx(-0.67183, abs=1e-6)
+    with pytest.raises(ValueError, match="poses"):
+        vm.mesh_bounds(arm, np.zeros((3, 4, 4)))
+
+
 def test_bad_inputs():
     with pytest.raises(ValueError, match="max_faces"):
         vm.arm_meshes(kin.puma560(), max_faces=10)
@@ -173,5 +188,6 @@ def test_look_pictures(tmp_path):
     from scripts import render_meshes
 
     paths = render_meshes.main(["--out", str(tmp_path)])
-    assert [p.name for p in paths] == ["meshes-standard.png", "meshes-modified.png", "meshes-modified-named.png"]
+    assert [p.name for p in paths] == ["meshes-standard.png", "meshes-modified.png", "meshes-modified-named.png",
+                                     "meshes-ghost.png"]
     assert all(p.stat().st_size > 20_000 for p in paths)

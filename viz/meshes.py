@@ -290,3 +290,21 @@ def exaggerate_frames(perturbed, nominal, factor: float) -> np.ndarray:
     out[..., :3, :3] = R0 @ Rotation.from_rotvec(rv).as_matrix().reshape(dR.shape)
     out[..., :3, 3] = T0[..., :3, 3] + k * (T1[..., :3, 3] - T0[..., :3, 3])
     return out
+
+
+def mesh_bounds(meshes: ArmMeshes, poses) -> tuple[np.ndarray, np.ndarray]:
+    """World-axis bounding box ``(lo, hi)`` [m] of the meshes at ``poses`` ``(..., k, 4, 4)`` (from
+    :func:`mesh_poses`), over every leading index: for the floor height and for framing the camera.
+    Computed from each mesh's local box corners (a slightly larger box than the exact one)."""
+    P = np.asarray(poses, dtype=float)
+    k = len(meshes.vertices)
+    if P.ndim < 3 or P.shape[-3:] != (k, 4, 4):
+        raise ValueError(f"poses: expected shape (..., {k}, 4, 4) from mesh_poses, got {P.shape}")
+    corners = []
+    for V in meshes.vertices:
+        lo, hi = V.min(0).astype(float), V.max(0).astype(float)
+        corners.append(np.array([[(hi if (c >> b) & 1 else lo)[b] for b in range(3)] for c in range(8)]))
+    C = np.stack(corners)  # (k, 8, 3)
+    W = np.einsum("...kij,kcj->...kci", P[..., :3, :3], C) + P[..., None, :3, 3]
+    W = W.reshape(-1, 3)
+    return W.min(0), W.max(0)
