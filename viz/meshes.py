@@ -212,23 +212,23 @@ def _modified_offsets() -> np.ndarray:
     return O
 
 
-def _matches(robot: kin.DHRobot, preset: kin.DHRobot) -> bool:
-    return (
-        robot.n == preset.n
-        and robot.joint_types == preset.joint_types
-        and robot.convention == preset.convention
-        and bool(np.all(np.abs(robot.a - preset.a) <= _LEN_TOL))
-        and bool(np.all(np.abs(robot.d - preset.d) <= _LEN_TOL))
-        and bool(np.all(np.abs(np.angle(np.exp(1j * (robot.alpha - preset.alpha)))) <= _ANG_TOL))
-    )
+@functools.lru_cache(maxsize=2)
+def _preset_geometry(convention: str) -> tuple[str, np.ndarray, np.ndarray, np.ndarray]:
+    p = kin.puma560(convention)
+    return p.joint_types, p.a.copy(), p.d.copy(), p.alpha.copy()
 
 
 def is_puma560(robot: kin.DHRobot) -> bool:
     """True when ``robot``'s a, d and alpha are within 5 mm / 1 deg of armtol's PUMA 560 preset of its
     convention (decided by geometry, not by name; joint offsets theta, base and tool are free)."""
-    if robot.convention == "standard":
-        return _matches(robot, kin.puma560("standard"))
-    return _matches(robot, kin.puma560("modified"))
+    joint_types, a, d, alpha = _preset_geometry(robot.convention)
+    return (
+        robot.n == a.shape[0]
+        and robot.joint_types == joint_types
+        and bool(np.all(np.abs(robot.a - a) <= _LEN_TOL))
+        and bool(np.all(np.abs(robot.d - d) <= _LEN_TOL))
+        and bool(np.all(np.abs(np.angle(np.exp(1j * (robot.alpha - alpha)))) <= _ANG_TOL))
+    )
 
 
 def arm_meshes(robot: kin.DHRobot, max_faces: int = DEFAULT_MAX_FACES) -> ArmMeshes | None:
@@ -290,3 +290,21 @@ def exaggerate_frames(perturbed, nominal, factor: float) -> np.ndarray:
     out[..., :3, :3] = R0 @ Rotation.from_rotvec(rv).as_matrix().reshape(dR.shape)
     out[..., :3, 3] = T0[..., :3, 3] + k * (T1[..., :3, 3] - T0[..., :3, 3])
     return out
+
+
+def mesh_bounds(meshes: ArmMeshes, poses) -> tuple[np.ndarray, np.ndarray]:
+    """World-axis bounding box ``(lo, hi)`` [m] of the meshes at ``poses`` ``(..., k, 4, 4)`` (from
+    :func:`mesh_poses`), over every leading index: for the floor height and for framing the camera.
+    Computed from each mesh's local box corners (a slightly larger box than the exact one)."""
+    P = np.asarray(poses, dtype=float)
+    k = len(meshes.vertices)
+    if P.ndim < 3 or P.shape[-3:] != (k, 4, 4):
+        raise ValueError(f"poses: expected shape (..., {k}, 4, 4) from mesh_poses, got {P.shape}")
+    corners = []
+    for V in meshes.vertices:
+        lo, hi = V.min(0).astype(float), V.max(0).astype(float)
+        corners.append(np.array([[(hi if (c >> b) & 1 else lo)[b] for b in range(3)] for c in range(8)]))
+    C = np.stack(corners)  # (k, 8, 3)
+    W = np.einsum("...kij,kcj->...kci", P[..., :3, :3], C) + P[..., None, :3, 3]
+    W = W.reshape(-1, 3)
+    return W.min(0), W.max(0)
