@@ -195,7 +195,14 @@ class SceneDrawer:
         self.robot = robot
         s = self.scene
         size = self.size = geometry.robot_scale(robot)
-        floor = geometry.floor_height(robot)
+        self.meshes = _arm_meshes(robot)
+        if self.meshes is not None:  # the pedestal mesh stands on the floor
+            from .meshes import mesh_bounds, mesh_poses
+
+            floor = float(mesh_bounds(self.meshes, mesh_poses(self.meshes, kin.link_frames(robot, q)))[0][2])
+        else:
+            floor = geometry.floor_height(robot)
+        self.floor = floor
         cell = 0.1 if size > 0.5 else 0.05
         self._arm_nodes.append(s.add_grid("/armtol/floor", width=3 * size, height=3 * size, cell_size=cell,
                                           section_size=5 * cell, position=(0.0, 0.0, floor)))
@@ -213,7 +220,6 @@ class SceneDrawer:
             self._arm_nodes.append(s.add_label(f"/armtol/world_label/{letter}", letter, position=p,
                                                font_screen_scale=0.9, anchor="center-center"))
         base = robot.base[:3, 3]
-        self.meshes = _arm_meshes(robot)
         nom = geometry.skeleton(robot, q)
         if self.meshes is None:
             ped_h = max(base[2] - floor, 1e-3)
@@ -386,7 +392,7 @@ class SceneDrawer:
         """(position, look_at) that show the whole arm (and the ``extra (m, 3)`` points, a path say),
         placed left of centre (the panel is on the right)."""
         sk = geometry.skeleton(self.robot, q)
-        pts = np.concatenate([sk.starts, sk.ends, [[0.0, 0.0, geometry.floor_height(self.robot)]]]
+        pts = np.concatenate([sk.starts, sk.ends, [[0.0, 0.0, self.floor]]]
                              + ([np.asarray(extra, dtype=float).reshape(-1, 3)] if extra is not None else []))
         lo, hi = pts.min(0), pts.max(0)
         target = 0.5 * (lo + hi)
