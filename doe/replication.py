@@ -72,7 +72,10 @@ def tables() -> str:
     an = fa.anova()
     out += ["", "### The same deviations on every link, e_g² at the tool (PUMA 560 at q = 0, mm²)", "",
             "| term | a_i | effect | share of SS |", "|---|---|---|---|"]
-    out += [f"| {t} | {fa.coefficients[i + 1]:.4g} | {fa.effects[i + 1]:.4g} | {an.share[i]:.1%} |"
+    def g(x):  # round-off (|x| < 1e-12 mm², the last bits of the kinematics) is printed as the 0 it is
+        return "0" if abs(x) < 1e-12 else f"{x:.4g}"
+
+    out += [f"| {t} | {g(fa.coefficients[i + 1])} | {g(fa.effects[i + 1])} | {an.share[i]:.1%} |"
             for i, t in enumerate(an.terms)]
 
     link1_tool = E.tolerance_experiment(kin.puma560(), np.zeros(6), E.seed_factors((1,)), response="e_g2",

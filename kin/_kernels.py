@@ -5,13 +5,16 @@ through :func:`chain`, which multiplies the link transforms of one robot table (
 per pose) for a batch of joint vectors. It is compiled by numba twice from the same source: a serial
 version for small batches (no thread start-up cost) and a parallel one over poses.
 
-Inputs are flat: ``params (Np, n, 4)`` with ``Np`` either 1 (one table for every pose) or ``N``,
-the cosines/sines of the first table's alpha ``(1, n)`` (used when ``Np == 1``; a per-pose table
-has its alpha trigonometry done in the kernel), and joint values ``q (Nq, n)`` with ``Nq`` either
-1 or ``N``.
+Inputs are flat: the nominal table ``params (1, n, 4)`` with the cosines/sines of its alpha, the
+deviations ``delta (Nd, n, 4)`` added to it in the kernel (``Nd`` either 1 — then ``chain`` folds
+them into the table and passes zeros — or ``N``, a perturbed table per pose whose alpha trigonometry
+is done in the kernel), and joint values ``q (Nq, n)`` with ``Nq`` either 1 or ``N``. A perturbed
+batch never materialises ``params + delta``.
 """
 
 from __future__ import annotations
+
+import types
 
 import numba
 import numpy as np
@@ -24,74 +27,156 @@ BLOCK = 256
 """Poses per block: the inner loops run over the poses of a block, so they vectorise."""
 
 
-def _chain(params, ca, sa, q, revolute, modified, base, tool, n_out, out, frames):
+# -- sine and cosine of a block, vectorised ---------------------------------------------------------
+#
+# The library's sin/cos (a ``sincos`` call per angle) do not vectorise and were ~2/3 of the chain's
+# time (~19 ns a pair against ~3 ns here). Below: the classic fdlibm scheme, written so LLVM can
+# vectorise it. Reduction by the nearest multiple of pi/2 with pi/2 split in three 33-bit parts
+# (exact products for |n| < 2^20), then fdlibm's minimax polynomials on [-pi/4, pi/4] and the
+# quadrant's swap and signs as selects. Within 1 ulp of libm's result in absolute terms (at most
+# 1.2e-16 from it, checked in tests/test_kinematics.py); angles beyond ±1e5 rad go to libm.
+
+_PIO2_1 = 1.57079632673412561417e00  # first 33 bits of pi/2
+_PIO2_2 = 6.07710050630396597660e-11  # next 33 bits
+_PIO2_3 = 2.02226624871116645580e-21  # next 33 bits
+_INV_PIO2 = 6.36619772367581382433e-01
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+SINCOS_LIMIT = 1e5
+"""Angles up to this magnitude [rad] take the vectorised path; larger ones (and inf/NaN) libm's."""
+
+
+def _sincos(x, co, so, m):
+    """``co[k], so[k] = cos(x[k]), sin(x[k])`` for ``k < m``."""
+    n_big = 0
+    for k in range(m):
+        v = x[k]
+        n_big += not abs(v) <= SINCOS_LIMIT
+        n = np.rint(v * _INV_PIO2)
+        r = ((v - n * _PIO2_1) - n * _PIO2_2) - n * _PIO2_3
+        z = r * r
+        w = z * z
+        ps = _S2 + z * (_S3 + z * _S4) + z * w * (_S5 + z * _S6)
+        s = r + z * r * (_S1 + z * ps)
+        pc = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
+        hz = 0.5 * z
+        w1 = 1.0 - hz
+        c = w1 + (((1.0 - w1) - hz) + z * pc)
+        quadrant = n - 4.0 * np.floor(n * 0.25)  # 0, 1, 2, 3
+        odd = quadrant == 1.0 or quadrant == 3.0
+        sv = c if odd else s
+        cv = s if odd else c
+        so[k] = -sv if quadrant >= 2.0 else sv
+        co[k] = -cv if (quadrant == 1.0 or quadrant == 2.0) else cv
+    if n_big:
+        for k in range(m):
+            if not abs(x[k]) <= SINCOS_LIMIT:
+                co[k] = np.cos(x[k])
+                so[k] = np.sin(x[k])
+
+
+def _chain(params, delta, ca, sa, q, revolute, modified, base, tool, base_eye, tool_eye, n_out, out, frames):
     """Write ``base @ A_1 ... A_n @ tool`` of pose ``i`` to ``out[i, -1]``.
 
     When ``frames`` is True, ``out`` has shape ``(N, n + 2, 4, 4)`` and receives the base, every link
     frame 1..n and the tool frame; otherwise ``out`` is ``(N, 1, 4, 4)`` with the tool frame only.
-    The accumulated 3x4 pose of each pose of a block lives in the rows of ``acc`` (r00 r01 r02 px
-    r10 ... pz), so the per-link update is one branch-free loop over the block.
+
+    Per block of poses and per link, one loop gathers the link's values and does the trigonometry
+    (:func:`_sincos`, vectorised) into short contiguous arrays, and a second, branch-free loop applies the link to the accumulated 3x4 poses in the rows of ``acc`` (r00 r01 r02 px r10
+    ... pz), so that it vectorises. The link is applied in factored form, an elementary rotation at a
+    time: standard DH ``Rz(theta) Tz(d) Tx(a) Rx(alpha)``, modified ``Rx(alpha) Tx(a) Rz(theta) Tz(d)``
+    (10 multiplications a row instead of 12 for the full 3x4 product). An identity ``base``
+    (``base_eye``) starts the chain at the first link, an identity ``tool`` (``tool_eye``) is copied.
     """
     n = revolute.shape[0]
-    n_p = params.shape[0]
+    n_d = delta.shape[0]
     n_q = q.shape[0]
     last = out.shape[1] - 1
     for b in numba.prange((n_out + BLOCK - 1) // BLOCK):
         s = b * BLOCK
         m = min(n_out, s + BLOCK) - s
         acc = np.empty((12, BLOCK))
-        cab = np.empty(BLOCK)
-        sab = np.empty(BLOCK)
-        for k in range(m):
-            for r in range(3):
-                for c in range(4):
-                    acc[4 * r + c, k] = base[r, c]
-            if frames:
+        w = np.empty((8, BLOCK))  # theta, cos theta, sin theta, alpha, cos alpha, sin alpha, a, d of one link
+        for r in range(3):
+            for c in range(4):
+                v = base[r, c]
+                for k in range(m):
+                    acc[4 * r + c, k] = v
+        if frames:
+            for k in range(m):
                 for r in range(4):
                     for c in range(4):
                         out[s + k, 0, r, c] = base[r, c]
         for j in range(n):
             rev = revolute[j]
-            # alpha's cosine/sine for the block, in its own loop so the main one stays branch-free
-            if n_p > 1:  # a perturbed table per pose
-                for k in range(m):
-                    cab[k] = np.cos(params[s + k, j, 0])
-                    sab[k] = np.sin(params[s + k, j, 0])
-            else:
-                for k in range(m):
-                    cab[k] = ca[0, j]
-                    sab[k] = sa[0, j]
+            a0 = params[0, j, 1]
+            t0 = params[0, j, 2]
+            d0 = params[0, j, 3]
             for k in range(m):
                 i = s + k
-                ip = i if n_p > 1 else 0
+                idl = i if n_d > 1 else 0
                 iq = i if n_q > 1 else 0
-                th = params[ip, j, 2]
-                dd = params[ip, j, 3]
+                th = t0 + delta[idl, j, 2]
+                dd = d0 + delta[idl, j, 3]
                 if rev:
                     th += q[iq, j]
                 else:
                     dd += q[iq, j]
-                aa = params[ip, j, 1]
-                c_a = cab[k]
-                s_a = sab[k]
-                ct = np.cos(th)
-                st = np.sin(th)
+                w[0, k] = th
+                w[6, k] = a0 + delta[idl, j, 1]
+                w[7, k] = dd
+            _sincos_nb(w[0], w[1], w[2], m)
+            if n_d > 1:  # a perturbed table per pose: its alpha's trigonometry too
+                al = params[0, j, 0]
+                for k in range(m):
+                    w[3, k] = al + delta[s + k, j, 0]
+                _sincos_nb(w[3], w[4], w[5], m)
+            else:
+                for k in range(m):
+                    w[4, k] = ca[0, j]
+                    w[5, k] = sa[0, j]
+            # the link update, one branch-free loop per case so that each vectorises
+            if j == 0 and base_eye:  # the first link transform itself
                 if modified:  # Rx(alpha) Tx(a) Rz(theta) Tz(d)
-                    a00 = ct; a01 = -st; a02 = 0.0; a03 = aa  # noqa: E702
-                    a10 = st * c_a; a11 = ct * c_a; a12 = -s_a; a13 = -dd * s_a  # noqa: E702
-                    a20 = st * s_a; a21 = ct * s_a; a22 = c_a; a23 = dd * c_a  # noqa: E702
+                    for k in range(m):
+                        ct = w[1, k]; st = w[2, k]; c_a = w[4, k]; s_a = w[5, k]; dd = w[7, k]  # noqa: E702
+                        acc[0, k] = ct; acc[1, k] = -st; acc[2, k] = 0.0; acc[3, k] = w[6, k]  # noqa: E702
+                        acc[4, k] = st * c_a; acc[5, k] = ct * c_a; acc[6, k] = -s_a; acc[7, k] = -dd * s_a  # noqa: E702
+                        acc[8, k] = st * s_a; acc[9, k] = ct * s_a; acc[10, k] = c_a; acc[11, k] = dd * c_a  # noqa: E702
                 else:  # Rz(theta) Tz(d) Tx(a) Rx(alpha)
-                    a00 = ct; a01 = -st * c_a; a02 = st * s_a; a03 = aa * ct  # noqa: E702
-                    a10 = st; a11 = ct * c_a; a12 = -ct * s_a; a13 = aa * st  # noqa: E702
-                    a20 = 0.0; a21 = s_a; a22 = c_a; a23 = dd  # noqa: E702
-                for r in range(3):
-                    b0 = acc[4 * r, k]
-                    b1 = acc[4 * r + 1, k]
-                    b2 = acc[4 * r + 2, k]
-                    acc[4 * r, k] = b0 * a00 + b1 * a10 + b2 * a20
-                    acc[4 * r + 1, k] = b0 * a01 + b1 * a11 + b2 * a21
-                    acc[4 * r + 2, k] = b0 * a02 + b1 * a12 + b2 * a22
-                    acc[4 * r + 3, k] += b0 * a03 + b1 * a13 + b2 * a23
+                    for k in range(m):
+                        ct = w[1, k]; st = w[2, k]; c_a = w[4, k]; s_a = w[5, k]; aa = w[6, k]  # noqa: E702
+                        acc[0, k] = ct; acc[1, k] = -st * c_a; acc[2, k] = st * s_a; acc[3, k] = aa * ct  # noqa: E702
+                        acc[4, k] = st; acc[5, k] = ct * c_a; acc[6, k] = -ct * s_a; acc[7, k] = aa * st  # noqa: E702
+                        acc[8, k] = 0.0; acc[9, k] = s_a; acc[10, k] = c_a; acc[11, k] = w[7, k]  # noqa: E702
+            elif modified:  # Rx(alpha), Tx(a), then Rz(theta), Tz(d)
+                for k in range(m):
+                    ct = w[1, k]; st = w[2, k]; c_a = w[4, k]; s_a = w[5, k]; aa = w[6, k]; dd = w[7, k]  # noqa: E702
+                    for r in range(3):
+                        b0 = acc[4 * r, k]
+                        b1 = acc[4 * r + 1, k]
+                        b2 = acc[4 * r + 2, k]
+                        y = b1 * c_a + b2 * s_a
+                        z = b2 * c_a - b1 * s_a
+                        acc[4 * r, k] = b0 * ct + y * st
+                        acc[4 * r + 1, k] = y * ct - b0 * st
+                        acc[4 * r + 2, k] = z
+                        acc[4 * r + 3, k] += aa * b0 + dd * z
+            else:  # Rz(theta), Tz(d), Tx(a), then Rx(alpha)
+                for k in range(m):
+                    ct = w[1, k]; st = w[2, k]; c_a = w[4, k]; s_a = w[5, k]; aa = w[6, k]; dd = w[7, k]  # noqa: E702
+                    for r in range(3):
+                        b0 = acc[4 * r, k]
+                        b1 = acc[4 * r + 1, k]
+                        b2 = acc[4 * r + 2, k]
+                        x = b0 * ct + b1 * st
+                        y = b1 * ct - b0 * st
+                        acc[4 * r, k] = x
+                        acc[4 * r + 1, k] = y * c_a + b2 * s_a
+                        acc[4 * r + 2, k] = b2 * c_a - y * s_a
+                        acc[4 * r + 3, k] += dd * b2 + aa * x
             if frames:
                 for k in range(m):
                     f = out[s + k, j + 1]
@@ -104,13 +189,18 @@ def _chain(params, ca, sa, q, revolute, modified, base, tool, n_out, out, frames
                     f[3, 3] = 1.0
         for k in range(m):
             g = out[s + k, last]
-            for r in range(3):
-                b0 = acc[4 * r, k]
-                b1 = acc[4 * r + 1, k]
-                b2 = acc[4 * r + 2, k]
-                for c in range(3):
-                    g[r, c] = b0 * tool[0, c] + b1 * tool[1, c] + b2 * tool[2, c]
-                g[r, 3] = acc[4 * r + 3, k] + b0 * tool[0, 3] + b1 * tool[1, 3] + b2 * tool[2, 3]
+            if tool_eye:
+                for r in range(3):
+                    for c in range(4):
+                        g[r, c] = acc[4 * r + c, k]
+            else:
+                for r in range(3):
+                    b0 = acc[4 * r, k]
+                    b1 = acc[4 * r + 1, k]
+                    b2 = acc[4 * r + 2, k]
+                    for c in range(3):
+                        g[r, c] = b0 * tool[0, c] + b1 * tool[1, c] + b2 * tool[2, c]
+                    g[r, 3] = acc[4 * r + 3, k] + b0 * tool[0, 3] + b1 * tool[1, 3] + b2 * tool[2, 3]
             g[3, 0] = 0.0
             g[3, 1] = 0.0
             g[3, 2] = 0.0
@@ -121,16 +211,46 @@ def _chain(params, ca, sa, q, revolute, modified, base, tool, n_out, out, frames
 # bit-identical against the strict build) but setting any fastmath flag lets LLVM vectorise the
 # block loops, about 2x faster. Flags that assume finite inputs ('nnan', 'ninf') are not used.
 _FLAGS = {"nsz", "arcp"}
-_serial = numba.njit(cache=True, fastmath=_FLAGS)(_chain)
-_parallel = numba.njit(cache=True, parallel=True, fastmath=_FLAGS)(_chain)
 
 
-def chain(params, ca, sa, q, revolute, modified, base, tool, n_out, frames):
-    """Run the chain kernel; returns ``(n_out, 4, 4)`` or ``(n_out, n + 2, 4, 4)`` when ``frames``."""
+def _compile(fn, parallel: bool):
+    """``fn`` compiled (cached on disk) serial or parallel.
+
+    numba's cache names its files after the function's qualified name and does not tell the serial
+    and the parallel build of one Python function apart: whichever was compiled first was loaded for
+    both (the parallel kernels then ran on one thread). Each build therefore compiles its own copy
+    of the function, named ``<name>_serial`` or ``<name>_parallel``.
+    """
+    suffix = "_parallel" if parallel else "_serial"
+    g = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__ + suffix, fn.__defaults__, fn.__closure__)
+    g.__qualname__ = fn.__qualname__ + suffix
+    g.__doc__ = fn.__doc__
+    return numba.njit(cache=True, parallel=parallel, fastmath=_FLAGS)(g)
+
+
+_sincos_nb = numba.njit(cache=True, fastmath=_FLAGS)(_sincos)
+_serial = _compile(_chain, parallel=False)
+_parallel = _compile(_chain, parallel=True)
+
+
+def chain(params, delta, q, revolute, modified, base, tool, n_out, frames):
+    """Run the chain kernel; returns ``(n_out, 4, 4)`` or ``(n_out, n + 2, 4, 4)`` when ``frames``.
+
+    ``params (n, 4)`` is the nominal table, ``delta`` ``None`` or deviations ``(1 or n_out, n, 4)``
+    added to it (one table for all poses, or one per pose), ``q (1 or n_out, n)`` the joints.
+    """
     n = revolute.shape[0]
+    if delta is None or delta.shape[0] == 1:  # one table for every pose: fold the deviation in
+        table = params if delta is None else params + delta[0]
+        delta = np.zeros((1, n, 4))
+    else:
+        table = params
+    table = np.ascontiguousarray(table, dtype=np.float64).reshape(1, n, 4)
     out = np.empty((n_out, n + 2 if frames else 1, 4, 4))
     kernel = _parallel if n_out >= PARALLEL_MIN else _serial
-    kernel(params, ca, sa, q, revolute, modified, base, tool, n_out, out, frames)
+    eye = np.eye(4)
+    kernel(table, delta, np.cos(table[:, :, 0]), np.sin(table[:, :, 0]), q, revolute, modified, base, tool,
+           bool((base == eye).all()), bool((tool == eye).all()), n_out, out, frames)
     return out if frames else out[:, 0]
 
 
@@ -172,11 +292,72 @@ def _twists(F, modified, out):
                 out[i, 5, j, col + 1] = 0.0
 
 
-_twists_serial = numba.njit(cache=True, fastmath=_FLAGS)(_twists)
-_twists_parallel = numba.njit(cache=True, parallel=True, fastmath=_FLAGS)(_twists)
+_twists_serial = _compile(_twists, parallel=False)
+_twists_parallel = _compile(_twists, parallel=True)
 
 
 def twists(F, modified, out):
     """Run the parameter-Jacobian kernel on raw frames into ``out (N, 6, n, 4)`` (C-contiguous)."""
     kernel = _twists_parallel if F.shape[0] >= PARALLEL_MIN else _twists_serial
     kernel(F, modified, out)
+
+
+def _pose_error_rows(A, B, position, out, near_pi, start, stop):
+    """Rows ``start:stop`` of :func:`_pose_error`."""
+    na = A.shape[0]
+    nb = B.shape[0]
+    o = 3 if position else 0
+    for i in range(start, stop):
+        ia = i if na > 1 else 0
+        ib = i if nb > 1 else 0
+        # the entries of E = A_R B_Rᵀ that the rotation vector needs (its skew part and trace)
+        e00 = A[ia, 0, 0] * B[ib, 0, 0] + A[ia, 0, 1] * B[ib, 0, 1] + A[ia, 0, 2] * B[ib, 0, 2]
+        e11 = A[ia, 1, 0] * B[ib, 1, 0] + A[ia, 1, 1] * B[ib, 1, 1] + A[ia, 1, 2] * B[ib, 1, 2]
+        e22 = A[ia, 2, 0] * B[ib, 2, 0] + A[ia, 2, 1] * B[ib, 2, 1] + A[ia, 2, 2] * B[ib, 2, 2]
+        e01 = A[ia, 0, 0] * B[ib, 1, 0] + A[ia, 0, 1] * B[ib, 1, 1] + A[ia, 0, 2] * B[ib, 1, 2]
+        e10 = A[ia, 1, 0] * B[ib, 0, 0] + A[ia, 1, 1] * B[ib, 0, 1] + A[ia, 1, 2] * B[ib, 0, 2]
+        e02 = A[ia, 0, 0] * B[ib, 2, 0] + A[ia, 0, 1] * B[ib, 2, 1] + A[ia, 0, 2] * B[ib, 2, 2]
+        e20 = A[ia, 2, 0] * B[ib, 0, 0] + A[ia, 2, 1] * B[ib, 0, 1] + A[ia, 2, 2] * B[ib, 0, 2]
+        e12 = A[ia, 1, 0] * B[ib, 2, 0] + A[ia, 1, 1] * B[ib, 2, 1] + A[ia, 1, 2] * B[ib, 2, 2]
+        e21 = A[ia, 2, 0] * B[ib, 1, 0] + A[ia, 2, 1] * B[ib, 1, 1] + A[ia, 2, 2] * B[ib, 1, 2]
+        vx = 0.5 * (e21 - e12)
+        vy = 0.5 * (e02 - e20)
+        vz = 0.5 * (e10 - e01)
+        s = np.sqrt(vx * vx + vy * vy + vz * vz)
+        cos = 0.5 * (e00 + e11 + e22 - 1.0)
+        scale = 1.0 if s < 1e-12 else np.arctan2(s, cos) / s
+        out[i, o] = vx * scale
+        out[i, o + 1] = vy * scale
+        out[i, o + 2] = vz * scale
+        near_pi[i] = cos < -0.99
+        if position:
+            for r in range(3):
+                out[i, r] = A[ia, r, 3] - B[ib, r, 3]
+
+
+_pose_error_rows_nb = numba.njit(cache=True, fastmath=_FLAGS)(_pose_error_rows)
+
+
+def _pose_error(A, B, position, out, near_pi):
+    """Pose error of ``A`` relative to ``B`` (``(Na or 1, k, k)`` and ``(Nb or 1, k, k)``, k = 3 or 4).
+
+    Writes ``out[i] = (A_p - B_p, log(A_R B_Rᵀ))`` (``position``) or the rotation vector alone, the
+    same formulas as :func:`kin.kinematics.rotation_error`, and flags in ``near_pi`` the poses whose
+    rotation angle is close to pi (cos < -0.99), where the caller recomputes the axis.
+    """
+    n = out.shape[0]
+    for b in numba.prange((n + BLOCK - 1) // BLOCK):
+        _pose_error_rows_nb(A, B, position, out, near_pi, b * BLOCK, min(n, (b + 1) * BLOCK))
+
+
+_pose_error_serial = _compile(_pose_error, parallel=False)
+_pose_error_parallel = _compile(_pose_error, parallel=True)
+
+
+def pose_error(A, B, position, n_out):
+    """Run the pose-error kernel; returns ``(n_out, 6 or 3)`` and the ``(n_out,)`` near-pi flags."""
+    out = np.empty((n_out, 6 if position else 3))
+    near_pi = np.empty(n_out, dtype=np.bool_)
+    kernel = _pose_error_parallel if n_out >= PARALLEL_MIN else _pose_error_serial
+    kernel(A, B, position, out, near_pi)
+    return out, near_pi

@@ -50,10 +50,11 @@ def _flatten(x: np.ndarray, batch: tuple[int, ...], tail: tuple[int, ...]) -> np
 
 
 def _prepare(robot: DHRobot, q, delta):
+    """``(batch, q (1 or N, n), delta (1 or N, n, 4) or None)``, broadcast only where they must."""
     q = robot.check_q(q)
     if delta is None:
         batch = q.shape[:-1]
-        params = robot.params[None]
+        df = None
     else:
         delta = check_delta(robot, delta)
         try:
@@ -62,17 +63,15 @@ def _prepare(robot: DHRobot, q, delta):
             raise ValueError(
                 f"q {q.shape} and delta {delta.shape}: batch dimensions do not broadcast"
             ) from exc
-        params = robot.params + delta
+        df = _flatten(delta, batch, (robot.n, 4))
     qf = _flatten(q, batch, (robot.n,))
-    pf = _flatten(params, batch, (robot.n, 4))
-    return batch, qf, pf
+    return batch, qf, df
 
 
-def _run(robot: DHRobot, qf: np.ndarray, pf: np.ndarray, n_out: int, frames: bool) -> np.ndarray:
+def _run(robot: DHRobot, qf: np.ndarray, df: np.ndarray | None, n_out: int, frames: bool) -> np.ndarray:
     return _kernels.chain(
-        pf,
-        np.cos(pf[:1, :, 0]),
-        np.sin(pf[:1, :, 0]),
+        robot.params,
+        df,
         qf,
         robot.is_revolute,
         robot.modified,
@@ -89,13 +88,13 @@ def fkine(robot: DHRobot, q, delta=None) -> np.ndarray:
     ``T = base @ A_1(q_1) ... A_n(q_n) @ tool`` with the link transforms of ``robot.convention`` and
     the table ``robot.params + delta``.
     """
-    batch, qf, pf = _prepare(robot, q, delta)
-    return _run(robot, qf, pf, math.prod(batch), frames=False).reshape(batch + (4, 4))
+    batch, qf, df = _prepare(robot, q, delta)
+    return _run(robot, qf, df, math.prod(batch), frames=False).reshape(batch + (4, 4))
 
 
-def _raw_frames(robot: DHRobot, qf: np.ndarray, pf: np.ndarray, n_out: int) -> np.ndarray:
+def _raw_frames(robot: DHRobot, qf: np.ndarray, df: np.ndarray | None, n_out: int) -> np.ndarray:
     """``(N, n + 2, 4, 4)``: base, link frames 1..n (without tool), tool frame."""
-    return _run(robot, qf, pf, n_out, frames=True)
+    return _run(robot, qf, df, n_out, frames=True)
 
 
 def link_frames(robot: DHRobot, q, delta=None) -> np.ndarray:
@@ -104,8 +103,8 @@ def link_frames(robot: DHRobot, q, delta=None) -> np.ndarray:
     Entry 0 is ``base``, entry ``i`` is frame ``i`` (``base @ A_1 ... A_i``); the tool transform is
     applied to the last one, so ``link_frames(...)[..., -1, :, :] == fkine(...)``.
     """
-    batch, qf, pf = _prepare(robot, q, delta)
-    F = _raw_frames(robot, qf, pf, math.prod(batch))
+    batch, qf, df = _prepare(robot, q, delta)
+    F = _raw_frames(robot, qf, df, math.prod(batch))
     F = np.concatenate([F[:, : robot.n], F[:, robot.n + 1 :]], axis=1)
     return F.reshape(batch + (robot.n + 1, 4, 4))
 
@@ -115,14 +114,14 @@ def _chunked(robot: DHRobot, q, delta, fill, tail: tuple[int, ...]) -> np.ndarra
 
     Chunking bounds the raw-frame scratch memory to ``_CHUNK`` poses whatever the batch size.
     """
-    batch, qf, pf = _prepare(robot, q, delta)
+    batch, qf, df = _prepare(robot, q, delta)
     N = math.prod(batch)
     out = np.empty((N,) + tail)
     for s in range(0, N, _CHUNK):
         e = min(N, s + _CHUNK)
         qs = qf if qf.shape[0] == 1 else qf[s:e]
-        ps = pf if pf.shape[0] == 1 else pf[s:e]
-        fill(_raw_frames(robot, qs, ps, e - s), out[s:e])
+        ds = df if df is None or df.shape[0] == 1 else df[s:e]
+        fill(_raw_frames(robot, qs, ds, e - s), out[s:e])
     return out.reshape(batch + tail)
 
 
@@ -155,12 +154,8 @@ def jacobian(robot: DHRobot, q, delta=None) -> np.ndarray:
     return _chunked(robot, q, delta, fill, (6, robot.n))
 
 
-def rotation_error(R: np.ndarray, R0: np.ndarray) -> np.ndarray:
-    """Rotation vector ``log(R @ R0^T)`` of shape ``(..., 3)`` (rad, world frame).
-
-    The small rotation that takes ``R0`` to ``R``: for a perturbed pose ``R ≈ (I + [w]x) R0``.
-    """
-    E = R @ np.swapaxes(R0, -1, -2)
+def _rotation_error_numpy(E: np.ndarray) -> np.ndarray:
+    """Rotation vector of ``E (..., 3, 3)`` (the reference formulas, used near pi)."""
     v = 0.5 * np.stack([E[..., 2, 1] - E[..., 1, 2], E[..., 0, 2] - E[..., 2, 0], E[..., 1, 0] - E[..., 0, 1]], -1)
     s = np.linalg.norm(v, axis=-1)
     c = 0.5 * (np.trace(E, axis1=-2, axis2=-1) - 1.0)
@@ -176,6 +171,36 @@ def rotation_error(R: np.ndarray, R0: np.ndarray) -> np.ndarray:
     return w
 
 
+def _error(A: np.ndarray, B: np.ndarray, k: int, position: bool) -> np.ndarray:
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    for name, x in (("first", A), ("second", B)):
+        if x.ndim < 2 or x.shape[-2:] != (k, k):
+            raise ValueError(f"{name} argument: expected shape (..., {k}, {k}), got {x.shape}")
+    batch = np.broadcast_shapes(A.shape[:-2], B.shape[:-2])
+    N = math.prod(batch)
+    Af = _flatten(A, batch, (k, k))
+    Bf = _flatten(B, batch, (k, k))
+    out, near_pi = _kernels.pose_error(Af, Bf, position, N)
+    if near_pi.any():
+        idx = np.flatnonzero(near_pi)
+        Ra = Af[idx if Af.shape[0] > 1 else 0, :3, :3]
+        Rb = Bf[idx if Bf.shape[0] > 1 else 0, :3, :3]
+        E = Ra @ np.swapaxes(Rb, -1, -2)
+        out[idx, 3 if position else 0:] = _rotation_error_numpy(np.broadcast_to(E, (idx.size, 3, 3)))
+    return out.reshape(batch + out.shape[-1:])
+
+
+def rotation_error(R: np.ndarray, R0: np.ndarray) -> np.ndarray:
+    """Rotation vector ``log(R @ R0^T)`` of shape ``(..., 3)`` (rad, world frame).
+
+    The small rotation that takes ``R0`` to ``R``: for a perturbed pose ``R ≈ (I + [w]x) R0``.
+    Compiled (:func:`kin._kernels.pose_error`); near a half turn the axis comes from scipy's
+    ``Rotation.as_rotvec``.
+    """
+    return _error(R, R0, 3, position=False)
+
+
 def pose_error(T: np.ndarray, T0: np.ndarray) -> np.ndarray:
     """``(..., 6)``: position difference (m) and rotation vector (rad) of ``T`` relative to ``T0``."""
-    return np.concatenate([T[..., :3, 3] - T0[..., :3, 3], rotation_error(T[..., :3, :3], T0[..., :3, :3])], -1)
+    return _error(T, T0, 4, position=True)

@@ -203,6 +203,42 @@ def test_large_batch_uses_parallel_kernel_consistently(puma):
     np.testing.assert_array_equal(big[::250], small)
 
 
+def test_parallel_kernels_run_on_threads():
+    # numba's disk cache once served the serial build of a kernel as its parallel one as well
+    code = ("import numpy as np, numba, kin; r = kin.puma560(); q = np.zeros((5000, 6)); kin.fkine(r, q); "
+            "print(numba.threading_layer())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() in ("omp", "tbb", "workqueue")
+
+
+def test_vectorised_sincos_is_within_an_ulp_of_libm():
+    from kin import _kernels
+
+    rng = np.random.default_rng(11)
+    x = np.concatenate([rng.uniform(-4, 4, 200_000), rng.uniform(-1e5, 1e5, 50_000),
+                        [0.0, -0.0, np.pi / 2, np.pi, -np.pi / 4, 1e5, -1e5, 2e5, 1e300, np.inf, np.nan]])
+    co, so = np.empty_like(x), np.empty_like(x)
+    _kernels._sincos_nb(x, co, so, x.size)
+    with np.errstate(invalid="ignore"):
+        c_ref, s_ref = np.cos(x), np.sin(x)
+    finite = np.isfinite(x)
+    assert np.abs(co - c_ref)[finite].max() <= 1.2e-16 and np.abs(so - s_ref)[finite].max() <= 1.2e-16
+    assert np.isnan(co[~finite]).all() and np.isnan(so[~finite]).all()
+
+
+def test_pose_error_kernel_matches_the_numpy_formulas(puma):
+    from kin.kinematics import _rotation_error_numpy
+
+    rng = np.random.default_rng(12)
+    T0 = kin.fkine(puma, rng.uniform(-2, 2, (3000, 6)))
+    T = kin.fkine(puma, rng.uniform(-2, 2, (3000, 6)))
+    e = kin.pose_error(T, T0)
+    np.testing.assert_array_equal(e[:, :3], T[:, :3, 3] - T0[:, :3, 3])
+    E = T[:, :3, :3] @ np.swapaxes(T0[:, :3, :3], -1, -2)
+    np.testing.assert_allclose(e[:, 3:], _rotation_error_numpy(E), atol=1e-12)
+    np.testing.assert_allclose(kin.pose_error(T[:5], T0[0]), kin.pose_error(T[:5], np.broadcast_to(T0[0], (5, 4, 4))))
+
+
 def test_empty_batch(puma):
     assert kin.fkine(puma, np.zeros((0, 6))).shape == (0, 4, 4)
     assert kin.param_jacobian(puma, np.zeros((0, 6))).shape == (0, 6, 6, 4)
