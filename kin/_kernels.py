@@ -83,9 +83,10 @@ def _chain(params, delta, ca, sa, q, revolute, modified, base, tool, base_eye, t
     When ``frames`` is True, ``out`` has shape ``(N, n + 2, 4, 4)`` and receives the base, every link
     frame 1..n and the tool frame; otherwise ``out`` is ``(N, 1, 4, 4)`` with the tool frame only.
 
-    Per block of poses and per link, one loop gathers the link's values and does the trigonometry
-    (:func:`_sincos`, vectorised) into short contiguous arrays, and a second, branch-free loop applies the link to the accumulated 3x4 poses in the rows of ``acc`` (r00 r01 r02 px r10
-    ... pz), so that it vectorises. The link is applied in factored form, an elementary rotation at a
+    Per block of poses and per link, one loop gathers the link's values into short contiguous arrays,
+    :func:`_sincos` (vectorised) does their trigonometry, and one branch-free loop per case applies
+    the link to the accumulated 3x4 poses in the rows of ``acc`` (r00 r01 r02 px r10 ... pz), so
+    that it vectorises too. The link is applied in factored form, an elementary rotation at a
     time: standard DH ``Rz(theta) Tz(d) Tx(a) Rx(alpha)``, modified ``Rx(alpha) Tx(a) Rz(theta) Tz(d)``
     (10 multiplications a row instead of 12 for the full 3x4 product). An identity ``base``
     (``base_eye``) starts the chain at the first link, an identity ``tool`` (``tool_eye``) is copied.
