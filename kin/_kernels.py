@@ -362,3 +362,90 @@ def pose_error(A, B, position, n_out):
     kernel = _pose_error_parallel if n_out >= PARALLEL_MIN else _pose_error_serial
     kernel(A, B, position, out, near_pi)
     return out, near_pi
+
+
+# -- first-order accuracy per pose: eq. (10)-(11) bounds and the position ellipsoid ----------------
+
+
+def _first_order_rows(G, B, var, scale, axis, radii, start, stop):
+    """Rows ``start:stop`` of :func:`_first_order`."""
+    n = G.shape[2]
+    for i in range(start, stop):
+        e0 = 0.0
+        e1 = 0.0
+        e2 = 0.0
+        c00 = 0.0
+        c11 = 0.0
+        c22 = 0.0
+        c01 = 0.0
+        c02 = 0.0
+        c12 = 0.0
+        for j in range(n):
+            for k in range(4):
+                g0 = G[i, 0, j, k]
+                g1 = G[i, 1, j, k]
+                g2 = G[i, 2, j, k]
+                b = B[j, k]
+                v = var[j, k]
+                e0 += abs(g0) * b
+                e1 += abs(g1) * b
+                e2 += abs(g2) * b
+                c00 += g0 * g0 * v
+                c11 += g1 * g1 * v
+                c22 += g2 * g2 * v
+                c01 += g0 * g1 * v
+                c02 += g0 * g2 * v
+                c12 += g1 * g2 * v
+        axis[i, 0] = e0
+        axis[i, 1] = e1
+        axis[i, 2] = e2
+        # eigenvalues of the symmetric 3x3 covariance in closed form (the trigonometric solution of
+        # the characteristic cubic), largest first
+        qm = (c00 + c11 + c22) / 3.0
+        d0 = c00 - qm
+        d1 = c11 - qm
+        d2 = c22 - qm
+        p2 = d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * (c01 * c01 + c02 * c02 + c12 * c12)
+        if p2 <= 0.0:
+            l1 = qm
+            l2 = qm
+            l3 = qm
+        else:
+            p = np.sqrt(p2 / 6.0)
+            det = d0 * (d1 * d2 - c12 * c12) - c01 * (c01 * d2 - c12 * c02) + c02 * (c01 * c12 - d1 * c02)
+            r = 0.5 * det / (p * p * p)
+            r = min(1.0, max(-1.0, r))
+            phi = np.arccos(r) / 3.0
+            l1 = qm + 2.0 * p * np.cos(phi)
+            l3 = qm + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+            l2 = 3.0 * qm - l1 - l3
+        radii[i, 0] = scale * np.sqrt(max(l1, 0.0))
+        radii[i, 1] = scale * np.sqrt(max(l2, 0.0))
+        radii[i, 2] = scale * np.sqrt(max(l3, 0.0))
+
+
+_first_order_rows_nb = numba.njit(cache=True, fastmath=_FLAGS)(_first_order_rows)
+
+
+def _first_order(G, B, var, scale, axis, radii):
+    """Per pose, from the parameter Jacobian ``G (N, 6, n, 4)`` (position rows used): the first-order
+    bounds ``axis (N, 3) = Σ |G| B`` and the semi-axes ``radii (N, 3)`` (largest first) of the
+    position ellipsoid ``scale · sqrt(eig(G diag(var) Gᵀ))``."""
+    N = axis.shape[0]
+    for b in numba.prange((N + BLOCK - 1) // BLOCK):
+        _first_order_rows_nb(G, B, var, scale, axis, radii, b * BLOCK, min(N, (b + 1) * BLOCK))
+
+
+_first_order_serial = _compile(_first_order, parallel=False)
+_first_order_parallel = _compile(_first_order, parallel=True)
+
+
+def first_order(G, B, var, scale):
+    """Run the first-order kernel; returns ``axis (N, 3)`` and ``radii (N, 3)`` (see :func:`_first_order`)."""
+    N = G.shape[0]
+    axis = np.empty((N, 3))
+    radii = np.empty((N, 3))
+    kernel = _first_order_parallel if N >= PARALLEL_MIN else _first_order_serial
+    kernel(G, np.ascontiguousarray(B, dtype=np.float64), np.ascontiguousarray(var, dtype=np.float64), float(scale),
+           axis, radii)
+    return axis, radii
