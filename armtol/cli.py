@@ -64,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_serve(sub)
     analyze.add_parser(sub)
-    for name in ("doe_cli", "calibrate_cli"):
+    for name in ("doe_cli", "calibrate_cli", "workspace_cli", "sensitivity_cli", "iso9283_cli"):
         try:
             module = __import__(f"armtol.{name}", fromlist=["add_parser"])
         except ModuleNotFoundError as exc:

@@ -525,3 +525,102 @@ def accuracy_map(
         k_sigma=float(k_sigma),
         seed=seed,
     )
+
+
+# -- figures -----------------------------------------------------------------------------------------
+
+PLOT_POINTS = 200_000
+"""At most this many poses are drawn in a scatter view (a fixed random subset of larger maps)."""
+
+
+def plot_map(result: AccuracyMap, folder: str | Path, section_z: float | None = None,
+             section_half: float | None = None, value: str = "e_g") -> dict[str, Path]:
+    """Matplotlib figures of a map into ``folder``; returns ``{name: path}``.
+
+    - ``views.png``: tool points in XY, XZ and YZ coloured by ``value`` [mm] with a colour bar;
+    - ``section.png``: the points within ``section_half`` of the height ``section_z`` [m, world z]
+      (default: the median height, ± 2.5 % of the height range), in XY;
+    - ``histogram.png``: the distribution of ``value``;
+    - ``reach.png``: ``value`` against the distance from the base axis.
+
+    ``value`` is ``"e_g"``, ``"radius"`` (largest semi-axis), ``"mc_rms"`` or ``"mc_max"``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    vals = {"e_g": result.e_g, "radius": result.radii[:, 0], "mc_rms": result.mc_rms, "mc_max": result.mc_max}
+    if value not in vals or vals[value] is None:
+        raise ValueError(f"value: expected one of {[k for k, v in vals.items() if v is not None]}, got {value!r}")
+    label = {"e_g": "e_g (eq. 11)", "radius": "largest ellipsoid semi-axis", "mc_rms": "Monte Carlo rms |e|",
+             "mc_max": "Monte Carlo max |e|"}[value] + " [mm]"
+    v = vals[value] * 1e3
+    P = result.position * 1e3
+    N = len(result)
+    pick = np.arange(N)
+    if N > PLOT_POINTS:
+        pick = np.sort(np.random.default_rng(0).choice(N, PLOT_POINTS, replace=False))
+    order = pick[np.argsort(v[pick], kind="stable")]  # the largest errors drawn last, on top
+    size = max(0.5, min(12.0, 4000.0 / max(1, pick.size) ** 0.8))
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    out = {}
+    vmin, vmax = float(v.min()), float(v.max())
+    title = f"{result.robot_name}, {result.mode}, {N:,} poses"
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.8), constrained_layout=True)
+    for ax, (i, j, name) in zip(axes, ((0, 1, "XY"), (0, 2, "XZ"), (1, 2, "YZ")), strict=True):
+        sc = ax.scatter(P[order, i], P[order, j], c=v[order], s=size, cmap="viridis", vmin=vmin, vmax=vmax,
+                        linewidths=0)
+        ax.set_xlabel(f"{'xyz'[i]} [mm]")
+        ax.set_ylabel(f"{'xyz'[j]} [mm]")
+        ax.set_title(f"{name} view")
+        ax.set_aspect("equal", adjustable="datalim")
+    fig.colorbar(sc, ax=axes, label=label, shrink=0.9)
+    fig.suptitle(title)
+    out["views"] = folder / "views.png"
+    fig.savefig(out["views"], dpi=110)
+    plt.close(fig)
+
+    z = P[:, 2]
+    z0 = float(np.median(z)) if section_z is None else float(section_z) * 1e3
+    half = 0.025 * float(np.ptp(z)) if section_half is None else float(section_half) * 1e3
+    half = max(half, 1e-6)
+    sel = np.flatnonzero(np.abs(z - z0) <= half)
+    fig, ax = plt.subplots(figsize=(6.4, 5.6), constrained_layout=True)
+    if sel.size:
+        sel = sel[np.argsort(v[sel], kind="stable")]
+        sc = ax.scatter(P[sel, 0], P[sel, 1], c=v[sel], s=max(2.0, size * 3), cmap="viridis", vmin=vmin, vmax=vmax,
+                        linewidths=0)
+        fig.colorbar(sc, ax=ax, label=label)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_title(f"section z = {z0:.0f} ± {half:.0f} mm ({sel.size:,} poses)")
+    out["section"] = folder / "section.png"
+    fig.savefig(out["section"], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), constrained_layout=True)
+    ax.hist(v, bins=80, color="tab:blue")
+    for p, ls in ((50, "-"), (99, "--")):
+        x = float(np.percentile(v, p))
+        ax.axvline(x, color="k", ls=ls, lw=1, label=f"{p}th percentile {x:.4g} mm")
+    ax.set_xlabel(label)
+    ax.set_ylabel("poses")
+    ax.legend()
+    ax.set_title(title)
+    out["histogram"] = folder / "histogram.png"
+    fig.savefig(out["histogram"], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), constrained_layout=True)
+    ax.scatter(result.reach[pick] * 1e3, v[pick], s=max(0.5, size / 2), alpha=0.5, linewidths=0)
+    ax.set_xlabel("distance of the tool point from the base axis [mm]")
+    ax.set_ylabel(label)
+    ax.set_title(title)
+    out["reach"] = folder / "reach.png"
+    fig.savefig(out["reach"], dpi=110)
+    plt.close(fig)
+    return out
