@@ -462,3 +462,50 @@ def test_allocation_fills_the_fields_and_the_readout_shows_the_spec(s):
     t.over.value = "the path"
     s.guarded(t._on_allocate)(None)
     assert "add at least two waypoints" in s.seen[-1][1]
+
+
+def test_workspace_map_sensitivity_and_iso_cube(s):
+    from kin import iso9283, sensitivity, workspace
+
+    w = s.panels["workspace"]
+    w.n_input.value = 64
+    s.guarded(w._on_map)(None)
+    settle(s)
+    assert s.errors == 0 and w.map is not None and len(w.map) == 64
+    # the map is kin's: the same e_g as kin.worst_case at a sampled pose
+    q = workspace.sample(s.state.robot, 64, seed=0)
+    np.testing.assert_allclose(w.map.q, q)
+    tol = kin.Tolerances.from_array(s.state.bounds)
+    assert w.map.e_g[7] == pytest.approx(kin.worst_case(s.state.robot, q[7], tol).global_error, rel=1e-9)
+    node = s.scene.workspace_node
+    assert node is not None and node.batched_positions.shape == (64, 3) and node.visible
+    assert "median" in w.bar.content and "max" in w.md.content
+    # a section shows only the points near the height; a click picks the point nearest the ray
+    w.section_box.value = True
+    z0 = float(np.median(w.map.position[:, 2]))
+    w.section.value = round(z0 * 1e3)
+    settle(s)
+    shown = s.scene.workspace_node.batched_positions
+    assert 0 < len(shown) < 64 and np.all(np.abs(shown[:, 2] - round(z0 * 1e3) * 1e-3) <= 0.025 + 1e-6)
+    target = shown[0].astype(float)
+    i = int(np.flatnonzero(np.all(np.isclose(w.map.position, target, atol=1e-6), axis=1))[0])
+    click = type("E", (), {"client": None, "ray_origin": tuple(target + [0, 0, 1.0]), "ray_direction": (0, 0, -1.0)})()
+    w._on_point_click(click)
+    settle(s)
+    np.testing.assert_allclose(s.view.tool, w.map.position[i], atol=1e-3)  # within the sliders' 0.1° rounding
+    # Sobol indices at the current pose: what kin.sensitivity computes
+    s.guarded(w._on_sobol)(None)
+    settle(s)
+    assert s.errors == 0 and w.sobol_plot is not None and "Top five" in w.sobol_md.content
+    want = sensitivity.sobol(s.state.robot, s.state.q, s.state.tolerances, output="norm", n=512, seed=0)
+    top = want.names[int(np.argmax(want.ST))]
+    assert f"{top} {want.ST.max():.2f}" in w.sobol_md.content
+    # the ISO 9283 cube
+    s.guarded(w._on_cube)(None)
+    settle(s)
+    assert s.errors == 0 and w.cube is not None, s.seen[-3:]
+    c = iso9283.cube(s.state.robot)
+    np.testing.assert_allclose(w.cube.corners, c.corners)
+    assert len(s.scene.cube_nodes) == 1 + 2 * 5 and "| P5 |" in w.cube_md.content
+    html = s.panels["layers"].html.content
+    assert "<b>workspace map</b>:" in html and "<b>ISO 9283 cube</b>:" in html

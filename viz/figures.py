@@ -438,3 +438,24 @@ def doe_main_effects_figure(fit, experiment=None, *, unit: str | None = None, si
     _layout(fig, size, "Main effects", subtitle="mean response at low / high; dotted: grand mean", legend=False,
             top=115 if full else 74)
     return fig
+
+
+def sensitivity_figure(result, *, top: int = 12, size: str = "panel"):
+    """Sobol first-order (S1) and total (ST) indices of the largest ``top`` parameters at one pose,
+    as horizontal bars with their confidence intervals (a :class:`kin.sensitivity.SobolResult`)."""
+    go = _go()
+    _check_size(size)
+    S1, ST = np.atleast_2d(result.S1).mean(0), np.atleast_2d(result.ST).mean(0)
+    c1, ct = np.atleast_2d(result.S1_conf).mean(0), np.atleast_2d(result.ST_conf).mean(0)
+    order = np.argsort(ST)[::-1][:top][::-1]
+    names = [result.names[i] for i in order]
+    fig = go.Figure()
+    fig.add_trace(go.Bar(y=names, x=ST[order], error_x=dict(type="data", array=ct[order]), orientation="h",
+                         name="ST (total, with interactions)", marker_color=BLUE))
+    fig.add_trace(go.Bar(y=names, x=S1[order], error_x=dict(type="data", array=c1[order]), orientation="h",
+                         name="S1 (alone)", marker_color=ORANGE))
+    fig.update_layout(barmode="group")
+    _layout(fig, size, f"Sobol indices of the tool error ({result.output})", bottom=70)
+    fig.update_xaxes(title_text="share of the variance", range=[0, max(1.0, float(np.max(ST + ct)) * 1.05)])
+    fig.update_yaxes(title_text="parameter")
+    return fig

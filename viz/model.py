@@ -30,6 +30,8 @@ LAYERS = {  # key: (legend name, what it is)
     "path": "path",
     "calibrated": "calibrated arm",
     "frames": "link frames",
+    "workspace": "workspace map",
+    "cube": "ISO 9283 cube",
 }
 AUTO_SMALLEST = 0.20
 AUTO_LARGEST = 0.40
@@ -80,7 +82,8 @@ class ViewState:
     mc_samples: int = 0
     exaggeration: float | None = None
     draw_seed: int = 0
-    layers: dict = dataclasses.field(default_factory=lambda: {k: k not in ("cloud", "frames") for k in LAYERS})
+    layers: dict = dataclasses.field(default_factory=lambda: {k: k not in ("cloud", "frames", "workspace", "cube")
+                                                              for k in LAYERS})
     draw_u: np.ndarray | None = None
     draw_z: np.ndarray | None = None
 

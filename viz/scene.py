@@ -36,10 +36,13 @@ CLOUD_RGB = (25, 25, 25)
 PATH_RGB = (135, 50, 205)
 CALIBRATED_RGB = (16, 160, 70)
 FRAME_RGB = ((220, 40, 40), (30, 160, 40), (40, 80, 230))
+WORKSPACE_RGB = (68, 1, 84)  # viridis' low end: the map's own colours run to yellow
+CUBE_RGB = (0, 150, 160)
 
 LAYER_COLOURS = {
     "nominal": NOMINAL_RGB, "ghost": GHOST_RGB, "ellipsoid": ELLIPSOID_RGB, "box": BOX_RGB,
     "cloud": CLOUD_RGB, "path": PATH_RGB, "calibrated": CALIBRATED_RGB, "frames": FRAME_RGB[0],
+    "workspace": WORKSPACE_RGB, "cube": CUBE_RGB,
 }
 
 
@@ -176,6 +179,8 @@ class SceneDrawer:
         self.calib_rings = s.add_line_segments("/armtol/overlay/calibrated_rings", rings, colors=(10, 110, 45),
                                                thickness=1.5, thickness_units="screen", visible=False)
         self._path_key = None
+        self.workspace_node = None
+        self.cube_nodes: list = []
         # one label for the picture, up and left of the overlays (the panel is on the right), one
         # line per visible overlay saying which number it is
         self.label = s.add_label("/armtol/label", "", anchor="center-right", font_screen_scale=0.9, depth_test=False)
@@ -186,6 +191,8 @@ class SceneDrawer:
         for node in self._arm_nodes:
             node.remove()
         self._arm_nodes = []
+        self.draw_workspace(None, None, None, False)
+        self.draw_cube(None, None, None, False)
         for lab in self.frame_labels:
             lab.remove()
         self.frame_labels = []
@@ -387,6 +394,55 @@ class SceneDrawer:
                 batched_wxyzs=geometry.ellipsoid_pose(pe.ellipsoid.axes[idx]).astype(np.float32),
                 batched_positions=P[idx], batched_scales=scales, batched_colors=ELLIPSOID_RGB, opacity=None,
                 lod="off", cast_shadow=False)
+
+    def draw_workspace(self, points, rgb, on_click, show: bool) -> None:
+        """The workspace map: small spheres at ``points (N, 3)`` coloured ``rgb (N, 3)``; a click calls
+        ``on_click(event)`` (its ray picks the point). ``points=None`` removes the map."""
+        if self.workspace_node is not None:
+            self.workspace_node.remove()
+            self.workspace_node = None
+        if points is None or len(points) == 0:
+            return
+        import trimesh
+
+        m = trimesh.creation.icosphere(subdivisions=1, radius=1.0)
+        r = 0.006 * self.size
+        n = len(points)
+        self.workspace_node = self.scene.add_batched_meshes_simple(
+            "/armtol/workspace", np.asarray(m.vertices, np.float32), np.asarray(m.faces, np.uint32),
+            batched_wxyzs=np.tile(np.array([1.0, 0, 0, 0], np.float32), (n, 1)),
+            batched_positions=np.asarray(points, np.float32), batched_scales=np.full((n, 3), r, np.float32),
+            batched_colors=np.asarray(rgb, np.uint8), lod="off", cast_shadow=False, receive_shadow=False,
+            visible=show)
+        if on_click is not None:
+            self.workspace_node.on_click(on_click)
+
+    def show_workspace(self, show: bool) -> None:
+        if self.workspace_node is not None:
+            _put(self.workspace_node, visible=show)
+
+    def draw_cube(self, corners, edges, poses, show: bool) -> None:
+        """The ISO 9283 test cube: its 12 edges and P1–P5 with labels (``corners=None`` removes it)."""
+        for node in self.cube_nodes:
+            node.remove()
+        self.cube_nodes = []
+        if corners is None:
+            return
+        C = np.asarray(corners, dtype=float)
+        segs = np.array([[C[i], C[j]] for i, j in edges], dtype=np.float32)
+        s = self.scene
+        self.cube_nodes.append(s.add_line_segments("/armtol/cube/edges", segs, colors=CUBE_RGB, thickness=2.0,
+                                                   thickness_units="screen", visible=show))
+        for k, p in enumerate(np.asarray(poses, dtype=float)):
+            self.cube_nodes.append(s.add_icosphere(f"/armtol/cube/P{k + 1}", radius=0.01 * self.size, color=CUBE_RGB,
+                                                   position=p, visible=show))
+            self.cube_nodes.append(s.add_label(f"/armtol/cube/label{k + 1}", f"P{k + 1}", position=p,
+                                               font_screen_scale=0.8, depth_test=False, anchor="bottom-left",
+                                               visible=show))
+
+    def show_cube(self, show: bool) -> None:
+        for node in self.cube_nodes:
+            _put(node, visible=show)
 
     def camera_pose(self, q: np.ndarray, extra=None) -> tuple[np.ndarray, np.ndarray]:
         """(position, look_at) that show the whole arm (and the ``extra (m, 3)`` points, a path say),

@@ -50,11 +50,13 @@ def build_panels(session) -> dict[str, Panel]:
     from .teacher import TeacherPanel
     from .tolerances import TolerancesPanel
     from .tour import TourPanel
+    from .workspace import WorkspacePanel
 
     panels: dict[str, Panel] = {"layers": LayersPanel(session)}
     tabs = session.gui.add_tab_group()
     for key, cls in (("tour", TourPanel), ("arm", ArmPanel), ("tolerances", TolerancesPanel), ("path", PathPanel),
-                     ("doe", DoePanel), ("calibration", CalibrationPanel), ("export", ExportPanel)):
+                     ("doe", DoePanel), ("workspace", WorkspacePanel), ("calibration", CalibrationPanel),
+                     ("export", ExportPanel)):
         tab = tabs.add_tab(cls.title)
         with tab:
             panel = cls(session)

@@ -23,6 +23,9 @@ def legend_html(view, layers: dict, have: dict) -> str:
         "calibrated": ("the perturbed arm with compensated commands; green ellipsoid: what calibration leaves, " + k
                        if have.get("calibrated") else "off: run Calibration"),
         "frames": "DH frames 0 … n (x red, y green, z blue)",
+        "workspace": ("tool points over the workspace, coloured by e_g (bar in Workspace)" if have.get("workspace")
+                      else "off: map it in Workspace"),
+        "cube": "ISO 9283 test cube and its poses P1–P5" if have.get("cube") else "off: place it in Workspace",
     }
     rows = []
     for key, name in LAYERS.items():
@@ -63,7 +66,9 @@ class LayersPanel(Panel):
             self.session.set_widget(h, bool(self.state.layers.get(key)))
 
     def after_view(self, view) -> None:
+        ws = self.session.panels.get("workspace")
         have = {"path": self.session.panels["path"].errors is not None, "calibrated": view.calibrated is not None,
-                "cloud": view.mc is not None}
+                "cloud": view.mc is not None, "workspace": ws is not None and ws.map is not None,
+                "cube": ws is not None and ws.cube is not None}
         _put(self.html, content=legend_html(view, self.state.layers, have))
 
