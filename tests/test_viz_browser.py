@@ -378,3 +378,22 @@ def test_teacher_mode_shares_one_state_pushes_the_camera_and_presents(browser):
         page_b.close()
     finally:
         app.stop()
+
+
+def test_workspace_map_in_the_browser(browser, app):
+    page = open_viewer(browser, app)
+    s = session_of(app, 1)
+    dismiss_notifications(page)
+    page.get_by_role("tab", name="Workspace").click()
+    page.get_by_role("button", name="map the workspace").click()
+    page.get_by_text("99th percentile").first.wait_for(timeout=120000)
+    assert s.wait_idle(60)
+    page.get_by_text("median").first.wait_for()
+    png = settled(page)
+    (ARTIFACTS / "viewer-workspace.png").write_bytes(png)
+    px = scene_pixels(page, png)
+    # viridis points: from dark purple to yellow; yellow-green ones are easy to find on white and grey
+    yellowish = ((px[..., 0] > 0.55) & (px[..., 1] > 0.7) & (px[..., 2] < 0.4)).mean()
+    purple = ((px[..., 0] > 0.2) & (px[..., 0] < 0.45) & (px[..., 1] < 0.25) & (px[..., 2] > 0.3)).mean()
+    assert yellowish + purple > 5e-4, (yellowish, purple)
+    page.close()
