@@ -14,11 +14,11 @@ import string
 import numpy as np
 import pydoe
 
+from kin._checks import count
+
 
 def _check_k(k, minimum: int = 1, maximum: int = 26) -> int:
-    if isinstance(k, bool) or not isinstance(k, int | np.integer) or not (minimum <= k <= maximum):
-        raise ValueError(f"k: expected an integer number of factors in [{minimum}, {maximum}], got {k!r}")
-    return int(k)
+    return count("k", k, minimum, maximum, what="an integer number of factors")
 
 
 def full_factorial(k: int) -> np.ndarray:
@@ -127,17 +127,14 @@ def plackett_burman(k: int) -> np.ndarray:
 def add_center_points(design, n_center: int) -> np.ndarray:
     """The design with ``n_center`` centre runs (all factors at 0) appended."""
     D = check_design(design)
-    if isinstance(n_center, bool) or not isinstance(n_center, int | np.integer) or n_center < 0:
-        raise ValueError(f"n_center: expected an integer >= 0, got {n_center!r}")
-    return np.vstack([D, np.zeros((int(n_center), D.shape[1]))])
+    n_center = count("n_center", n_center, 0)
+    return np.vstack([D, np.zeros((n_center, D.shape[1]))])
 
 
 def replicate(design, n_replicates: int) -> np.ndarray:
     """The design repeated ``n_replicates`` times (whole blocks, in order)."""
     D = check_design(design)
-    if isinstance(n_replicates, bool) or not isinstance(n_replicates, int | np.integer) or n_replicates < 1:
-        raise ValueError(f"n_replicates: expected an integer >= 1, got {n_replicates!r}")
-    return np.vstack([D] * int(n_replicates))
+    return np.vstack([D] * count("n_replicates", n_replicates))
 
 
 def check_design(design) -> np.ndarray:

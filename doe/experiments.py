@@ -24,11 +24,14 @@ from pathlib import Path
 import numpy as np
 
 import kin
+from kin._checks import count
+from kin.tolerances import repeatability_mask
 
 from .analysis import FactorialFit, fit
 from .designs import add_center_points, check_design, decode, full_factorial
 
-KINDS = ("alpha", "a", "theta", "d")
+KINDS = kin.PARAM_NAMES
+"""The DH parameter kinds a factor can vary, in the column order of every ``delta`` array."""
 _COL = {k: i for i, k in enumerate(KINDS)}
 RESPONSES = ("e_g", "e_g2")
 
@@ -141,9 +144,7 @@ class ToleranceExperiment:
 def _frame_robot(robot: kin.DHRobot, frame: int | None) -> kin.DHRobot:
     if frame is None:
         return robot
-    if isinstance(frame, bool) or not isinstance(frame, int | np.integer) or not (1 <= frame <= robot.n):
-        raise ValueError(f"frame: expected a link frame number 1..{robot.n} or None (the tool), got {frame!r}")
-    k = int(frame)
+    k = count("frame", frame, 1, robot.n, what="a link frame number")  # None: the tool
     return kin.DHRobot(
         name=f"{robot.name}[1..{k}]", convention=robot.convention,
         alpha=robot.alpha[:k], a=robot.a[:k], theta=robot.theta[:k], d=robot.d[:k],
@@ -228,10 +229,7 @@ def tolerance_experiment(
         e_axis = kin.fkine(rob, qk, V[:, None])[..., :3, 3] - nominal
     else:
         if mode == "repeatability":
-            keep = np.zeros((rob.n, 4), dtype=bool)
-            keep[rob.is_revolute, 2] = True
-            keep[~rob.is_revolute, 3] = True
-            V = V * keep
+            V = V * repeatability_mask(rob.joint_types)
         absG = np.abs(kin.param_jacobian(rob, qk)[:, :3])  # (T, 3, n, 4)
         e_axis = np.einsum("tinm,rnm->rti", absG, V)
     eg = _global_error(e_axis, aggregate) * 1e3  # mm
@@ -280,7 +278,7 @@ def whole_arm_tolerance_study(robot: kin.DHRobot | None = None, q=None, mode: st
     response the first-order e_g at the tool (mm), worst over ``q`` (default: the robot's named poses)."""
     robot = robot or kin.puma560()
     if q is None:
-        q = np.array(list(robot.named_poses.values())) if robot.named_poses else np.zeros((1, robot.n))
+        q = np.array(list(robot.named_poses.values())) if robot.named_poses else robot.home_pose()[None]
     factors = [
         Factor("a", "a", 0.063, 0.127),
         Factor("d", "d", 0.063, 0.127),

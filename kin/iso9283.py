@@ -17,6 +17,8 @@ import dataclasses
 
 import numpy as np
 
+from ._checks import count
+from ._checks import rng as make_rng
 from .kinematics import fkine, pose_error
 from .propagation import sample_deviations
 from .robot import DHRobot
@@ -105,10 +107,9 @@ def simulate_visits(
     The static deviations (``tol.static``) are drawn once; the joint-variable errors
     (``tol.repeatability``) at every visit.
     """
-    if isinstance(n_cycles, bool) or not isinstance(n_cycles, int) or n_cycles < 2:
-        raise ValueError(f"n_cycles: expected an integer >= 2, got {n_cycles!r}")
+    n_cycles = count("n_cycles", n_cycles, 2)
     q = robot.check_q(q)
-    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    rng = make_rng(seed)
     jt = robot.joint_types
     static = sample_deviations(robot, tol.static(jt), 1, distribution, rng)[0]
     visits = sample_deviations(robot, tol.repeatability(jt), n_cycles, distribution, rng)

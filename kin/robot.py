@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from ._checks import excerpt
+
 CONVENTIONS = ("standard", "modified")
 PARAM_NAMES = ("alpha", "a", "theta", "d")
 """Column order of :attr:`DHRobot.params` and of every ``delta`` array (the seed's eq. 8)."""
@@ -43,7 +45,7 @@ def _vector(name: str, value: Any, n: int | None) -> np.ndarray:
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise RobotDefinitionError(f"{name}: expected a list of numbers, got {value!r}") from exc
+        raise RobotDefinitionError(f"{name}: expected a list of numbers, got {excerpt(value)}") from exc
     if arr.ndim != 1:
         raise RobotDefinitionError(f"{name}: expected a 1-D list, got shape {arr.shape}")
     if n is not None and arr.shape[0] != n:
@@ -51,7 +53,7 @@ def _vector(name: str, value: Any, n: int | None) -> np.ndarray:
     bad = ~np.isfinite(arr)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise RobotDefinitionError(f"{name}[{i}]: must be finite, got {arr[i]!r}")
+        raise RobotDefinitionError(f"{name}[{i}]: must be finite, got {excerpt(arr[i])}")
     return arr
 
 
@@ -61,7 +63,7 @@ def _transform(name: str, value: Any) -> np.ndarray:
     try:
         T = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise RobotDefinitionError(f"{name}: expected a 4x4 homogeneous transform, got {value!r}") from exc
+        raise RobotDefinitionError(f"{name}: expected a 4x4 homogeneous transform, got {excerpt(value)}") from exc
     if T.shape != (4, 4):
         raise RobotDefinitionError(f"{name}: expected a 4x4 homogeneous transform, got shape {T.shape}")
     if not np.isfinite(T).all():
@@ -107,10 +109,10 @@ class DHRobot:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         if not isinstance(self.name, str) or not self.name:
-            raise RobotDefinitionError(f"name: expected a non-empty string, got {self.name!r}")
+            raise RobotDefinitionError(f"name: expected a non-empty string, got {excerpt(self.name)}")
         if self.convention not in CONVENTIONS:
             raise RobotDefinitionError(
-                f"convention: expected one of {CONVENTIONS}, got {self.convention!r}"
+                f"convention: expected one of {CONVENTIONS}, got {excerpt(self.convention)}"
             )
         alpha = _vector("alpha", self.alpha, None)
         n = alpha.shape[0]
@@ -122,14 +124,14 @@ class DHRobot:
         jt = self.joint_types or "R" * n
         if not isinstance(jt, str) or len(jt) != n or set(jt.upper()) - {"R", "P"}:
             raise RobotDefinitionError(
-                f"joint_types: expected {n} letters of 'R' (revolute) or 'P' (prismatic), got {jt!r}"
+                f"joint_types: expected {n} letters of 'R' (revolute) or 'P' (prismatic), got {excerpt(jt)}"
             )
         set_(self, "joint_types", jt.upper())
         if self.qlim is not None:
             try:
                 qlim = np.array(self.qlim, dtype=float)
             except (TypeError, ValueError) as exc:
-                raise RobotDefinitionError(f"qlim: expected ({n}, 2) numbers, got {self.qlim!r}") from exc
+                raise RobotDefinitionError(f"qlim: expected ({n}, 2) numbers, got {excerpt(self.qlim)}") from exc
             if qlim.shape != (n, 2):
                 raise RobotDefinitionError(f"qlim: expected shape ({n}, 2), got {qlim.shape}")
             if np.isnan(qlim).any():
@@ -209,12 +211,33 @@ class DHRobot:
         try:
             arr = np.asarray(q, dtype=float)
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"{name}: expected numbers of shape (..., {self.n}), got {q!r}") from exc
+            raise ValueError(f"{name}: expected numbers of shape (..., {self.n}), got {excerpt(q)}") from exc
         if arr.ndim == 0 or arr.shape[-1] != self.n:
             raise ValueError(f"{name}: expected shape (..., {self.n}) for a {self.n}-joint robot, got {arr.shape}")
         if not np.isfinite(arr).all():
             raise ValueError(f"{name}: must be finite (found NaN or inf)")
         return arr
+
+    # -- joint values in the units people type --------------------------------------------------------
+    def home_pose(self) -> np.ndarray:
+        """``(n,)`` the robot's first named pose, or zeros if it has none (rad / m): where the CLI and
+        the viewer start when no pose is given."""
+        return next(iter(self.named_poses.values())).copy() if self.named_poses else np.zeros(self.n)
+
+    def to_display(self, q: Any) -> np.ndarray:
+        """Joint values ``(..., n)`` from SI to display units: degrees (revolute), mm (prismatic)."""
+        arr = np.asarray(q, dtype=float)
+        return np.where(self.is_revolute, np.degrees(arr), arr * 1e3)
+
+    def from_display(self, values: Any, name: str = "q") -> np.ndarray:
+        """Joint values ``(..., n)`` from display units (deg / mm) to SI; checked like :meth:`check_q`."""
+        arr = self.check_q(values, name)
+        return np.where(self.is_revolute, np.radians(arr), arr * 1e-3)
+
+    @property
+    def display_units(self) -> tuple[str, ...]:
+        """``"deg"`` or ``"mm"`` per joint: the unit of :meth:`to_display`."""
+        return tuple("deg" if c == "R" else "mm" for c in self.joint_types)
 
     def within_limits(self, q: Any) -> np.ndarray:
         """``(...)`` bool: True where every joint of ``q`` lies within :attr:`qlim` (True if no limits)."""

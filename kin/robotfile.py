@@ -36,6 +36,8 @@ wrong lengths and non-finite numbers raise :class:`~kin.robot.RobotDefinitionErr
 
 from __future__ import annotations
 
+import functools
+import importlib.resources
 import json
 import math
 import tomllib
@@ -43,13 +45,27 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from ._checks import excerpt
 from .robot import DHRobot, RobotDefinitionError
 
 FORMAT = "armtol-robot/1"
-ROBOT_DIR = Path(__file__).resolve().parent.parent / "assets" / "robots"
-"""Where the bundled robot files live (also installed beside the packages)."""
+MAX_FILE_BYTES = 1 << 20
+"""The largest robot file read (1 MiB; the bundled ones are about 2 kB)."""
+
+
+def asset_dir() -> Path:
+    """The bundled data folder: the package data ``kin/_assets`` of an installed armtol (found with
+    :mod:`importlib.resources`), or the repository's top-level ``assets/`` in a source checkout or an
+    editable install. It holds ``robots/*.toml|yaml`` and ``measurements/*.csv``."""
+    installed = importlib.resources.files("kin") / "_assets"
+    if installed.is_dir():
+        return Path(str(installed))
+    return Path(__file__).resolve().parent.parent / "assets"
+
+
+ROBOT_DIR = asset_dir() / "robots"
+"""Where the bundled robot files live."""
 
 _PRESETS = {
     ("puma560", "modified"): "puma560.toml",
@@ -71,22 +87,27 @@ def preset_names() -> list[str]:
 
 
 def _reject_unknown(where: str, table: dict, allowed: set[str]) -> None:
-    unknown = sorted(set(table) - allowed)
+    unknown = [k for k in table if k not in allowed]
     if unknown:
-        raise RobotDefinitionError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+        shown = "[" + ", ".join(excerpt(k, 30) for k in unknown[:5]) + (f", +{len(unknown) - 5} more" if len(unknown) > 5 else "") + "]"
+        raise RobotDefinitionError(f"{where}: unknown key(s) {shown}; allowed: {sorted(allowed)}")
 
 
 def _number(where: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise RobotDefinitionError(f"{where}: expected a number, got {value!r}")
-    if not math.isfinite(value):
-        raise RobotDefinitionError(f"{where}: must be finite, got {value!r}")
-    return float(value)
+        raise RobotDefinitionError(f"{where}: expected a number, got {excerpt(value)}")
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond the float range (YAML integers are unbounded)
+        x = math.inf
+    if not math.isfinite(x):
+        raise RobotDefinitionError(f"{where}: must be finite, got {excerpt(value)}")
+    return x
 
 
 def _numbers(where: str, value: Any, length: int) -> list[float]:
     if not isinstance(value, list) or len(value) != length:
-        raise RobotDefinitionError(f"{where}: expected a list of {length} numbers, got {value!r}")
+        raise RobotDefinitionError(f"{where}: expected a list of {length} numbers, got {excerpt(value)}")
     return [_number(f"{where}[{i}]", v) for i, v in enumerate(value)]
 
 
@@ -97,6 +118,8 @@ def _frame(where: str, table: Any, lu: float, au: float) -> np.ndarray:
     T = np.eye(4)
     T[:3, 3] = np.array(_numbers(f"{where}.xyz", table.get("xyz", [0, 0, 0]), 3)) * lu
     rpy = np.array(_numbers(f"{where}.rpy", table.get("rpy", [0, 0, 0]), 3)) * au
+    from scipy.spatial.transform import Rotation
+
     T[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()
     return T
 
@@ -108,7 +131,7 @@ def robot_from_dict(data: dict, origin: str = "<dict>") -> DHRobot:
     _reject_unknown(origin, data, _TOP_KEYS)
     fmt = data.get("format", FORMAT)
     if fmt != FORMAT:
-        raise RobotDefinitionError(f"format: expected {FORMAT!r}, got {fmt!r}")
+        raise RobotDefinitionError(f"format: expected {excerpt(FORMAT)}, got {excerpt(fmt)}")
     for key in ("name", "convention", "units", "links"):
         if key not in data:
             raise RobotDefinitionError(f"{key}: missing (required in every robot file)")
@@ -120,7 +143,7 @@ def robot_from_dict(data: dict, origin: str = "<dict>") -> DHRobot:
         if key not in units:
             raise RobotDefinitionError(f"units.{key}: missing; one of {sorted(table)}")
         if units[key] not in table:
-            raise RobotDefinitionError(f"units.{key}: expected one of {sorted(table)}, got {units[key]!r}")
+            raise RobotDefinitionError(f"units.{key}: expected one of {sorted(table)}, got {excerpt(units[key])}")
     lu, au = _LENGTH[units["length"]], _ANGLE[units["angle"]]
 
     links = data["links"]
@@ -139,7 +162,7 @@ def robot_from_dict(data: dict, origin: str = "<dict>") -> DHRobot:
             cols[key].append(_number(f"{where}.{key}", link[key]) * unit)
         jt = link.get("type", "R")
         if jt not in ("R", "P"):
-            raise RobotDefinitionError(f"{where}.type: expected 'R' or 'P', got {jt!r}")
+            raise RobotDefinitionError(f"{where}.type: expected 'R' or 'P', got {excerpt(jt)}")
         types.append(jt)
         if "qlim" in link:
             unit = au if jt == "R" else lu
@@ -161,7 +184,7 @@ def robot_from_dict(data: dict, origin: str = "<dict>") -> DHRobot:
     named = {k: np.array(_numbers(f"named_poses.{k}", v, len(links))) * q_unit for k, v in poses.items()}
     description = data.get("description", "")
     if not isinstance(description, str):
-        raise RobotDefinitionError(f"description: expected a string, got {description!r}")
+        raise RobotDefinitionError(f"description: expected a string, got {excerpt(description)}")
     return DHRobot(
         name=data["name"],
         convention=data["convention"],
@@ -180,6 +203,7 @@ def load_robot(path_or_name: str | Path, convention: str | None = None) -> DHRob
 
     For a preset, ``convention`` picks the table (``puma560`` exists in ``"modified"``, the
     default, and ``"standard"``). For a file, a given ``convention`` must match the file's.
+    Files are read as :func:`robot_from_bytes` reads them (at most :data:`MAX_FILE_BYTES`).
     """
     key = str(path_or_name)
     lower = key.lower()
@@ -187,36 +211,91 @@ def load_robot(path_or_name: str | Path, convention: str | None = None) -> DHRob
         conventions = [c for (n, c) in _PRESETS if n == lower]
         conv = convention or ("modified" if "modified" in conventions else conventions[0])
         if (lower, conv) not in _PRESETS:
-            raise RobotDefinitionError(f"convention: preset {lower!r} exists in {conventions}, not {conv!r}")
+            raise RobotDefinitionError(f"convention: preset {excerpt(lower)} exists in {conventions}, not {excerpt(conv)}")
         path = ROBOT_DIR / _PRESETS[(lower, conv)]
     else:
         path = Path(path_or_name)
-        if not path.is_file() and not path.is_absolute() and (ROBOT_DIR.parent.parent / path).is_file():
-            path = ROBOT_DIR.parent.parent / path  # "assets/robots/x.toml" from any working folder
+        if not path.is_file() and not path.is_absolute() and path.parts[:1] == ("assets",):
+            bundled = asset_dir().joinpath(*path.parts[1:])  # "assets/robots/x.toml" from any working folder
+            path = bundled if bundled.is_file() else path
         if not path.is_file():
             raise RobotDefinitionError(
-                f"robot: {key!r} is neither a preset ({', '.join(preset_names())}) nor a readable file"
+                f"robot: {excerpt(key)} is neither a preset ({', '.join(preset_names())}) nor a readable file"
             )
     try:
-        text = path.read_text(encoding="utf-8")
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise RobotDefinitionError(f"{path.name}: {size:,} bytes; a robot file has at most {MAX_FILE_BYTES:,}")
+        with path.open("rb") as fh:
+            data = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise RobotDefinitionError(f"robot: cannot read {path}: {exc.strerror or exc}") from exc
+    robot = robot_from_bytes(data, path.name)
+    if convention is not None and robot.convention != convention:
+        raise RobotDefinitionError(f"convention: {path.name} is {excerpt(robot.convention)}, not {excerpt(convention)}")
+    return robot
+
+
+def robot_from_bytes(data: bytes, filename: str) -> DHRobot:
+    """A robot from the bytes of a robot file, e.g. an upload: YAML if ``filename`` ends in ``.yaml`` or
+    ``.yml``, TOML otherwise — exactly what :func:`load_robot` accepts from disk.
+
+    Bounded whatever the input: at most :data:`MAX_FILE_BYTES`; YAML is read as plain data without
+    anchors and aliases (``&x`` / ``*x``), so a small file cannot expand into a huge one (the
+    "billion laughs"); error messages quote at most a short excerpt of a bad value. Every problem
+    raises :class:`~kin.robot.RobotDefinitionError` (a ``ValueError``) naming the file and the field.
+    """
+    name = Path(str(filename)).name or "robot file"
+    if not isinstance(data, bytes | bytearray | memoryview):
+        raise RobotDefinitionError(f"{name}: expected the file's bytes, got {type(data).__name__}")
+    if len(data) > MAX_FILE_BYTES:
+        raise RobotDefinitionError(f"{name}: {len(data):,} bytes; a robot file has at most {MAX_FILE_BYTES:,}")
+    try:
+        text = bytes(data).decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise RobotDefinitionError(f"{path.name}: not a UTF-8 text file") from exc
-    if path.suffix.lower() in (".yaml", ".yml"):
+        raise RobotDefinitionError(f"{name}: not a UTF-8 text file") from exc
+    if name.lower().endswith((".yaml", ".yml")):
         import yaml
 
         try:
-            data = yaml.safe_load(text)  # plain data only: no tags, no code
+            parsed = yaml.load(text, Loader=_plain_yaml_loader())  # noqa: S506 - a SafeLoader without aliases
         except yaml.YAMLError as exc:
-            raise RobotDefinitionError(f"{path.name}: not valid YAML: {exc}") from exc
+            raise RobotDefinitionError(f"{name}: not valid YAML: {_short(exc)}") from None
+        except (ValueError, RecursionError) as exc:  # e.g. an integer of 10^5 digits, nesting 10^5 deep
+            raise RobotDefinitionError(f"{name}: not a robot file: {_short(exc)}") from None
     else:
         try:
-            data = tomllib.loads(text)
+            parsed = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
-            raise RobotDefinitionError(f"{path.name}: not valid TOML: {exc}") from exc
-    robot = robot_from_dict(data, origin=path.name)
-    if convention is not None and robot.convention != convention:
-        raise RobotDefinitionError(f"convention: {path.name} is {robot.convention!r}, not {convention!r}")
-    return robot
+            hint = "" if name.lower().endswith(".toml") else " (a YAML robot file must end in .yaml or .yml)"
+            raise RobotDefinitionError(f"{name}: not valid TOML: {_short(exc)}{hint}") from None
+        except RecursionError:
+            raise RobotDefinitionError(f"{name}: not a robot file: nested too deeply") from None
+    return robot_from_dict(parsed, origin=name)
+
+
+@functools.cache
+def _plain_yaml_loader():
+    """``yaml.SafeLoader`` that refuses anchors and aliases: plain data, no tags, and no node shared
+    (so nothing can expand beyond the size of the text)."""
+    import yaml
+    from yaml.composer import ComposerError
+
+    class PlainLoader(yaml.SafeLoader):
+        def compose_node(self, parent, index):
+            event = self.peek_event()
+            if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
+                what = f"an alias (*{event.anchor})" if isinstance(event, yaml.AliasEvent) else f"an anchor (&{event.anchor})"
+                raise ComposerError(None, None, f"found {what}: robot files may not use YAML anchors or aliases",
+                                    event.start_mark)
+            return super().compose_node(parent, index)
+
+    return PlainLoader
+
+
+def _short(exc: BaseException, limit: int = 300) -> str:
+    text = str(exc)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def puma560(convention: str = "modified") -> DHRobot:
@@ -245,6 +324,8 @@ def robot_to_dict(robot: DHRobot) -> dict:
             link["qlim"] = [_clean(robot.qlim[i, 0] * u), _clean(robot.qlim[i, 1] * u)]
         links.append(link)
     data["links"] = links
+    from scipy.spatial.transform import Rotation
+
     for key in ("base", "tool"):
         T = getattr(robot, key)
         if not np.allclose(T, np.eye(4)):

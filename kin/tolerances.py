@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from ._checks import excerpt
+
 DISTRIBUTIONS = ("uniform", "normal")
 
 
@@ -23,13 +25,13 @@ def _bound(name: str, value: Any) -> float | np.ndarray:
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"tolerance {name}: expected a number or a list of numbers, got {value!r}") from exc
+        raise ValueError(f"tolerance {name}: expected a number or a list of numbers, got {excerpt(value)}") from exc
     if arr.ndim > 1:
         raise ValueError(f"tolerance {name}: expected a scalar or one value per link, got shape {arr.shape}")
     if not np.isfinite(arr).all():
-        raise ValueError(f"tolerance {name}: must be finite, got {value!r}")
+        raise ValueError(f"tolerance {name}: must be finite, got {excerpt(value)}")
     if (arr < 0).any():
-        raise ValueError(f"tolerance {name}: a ± bound must be >= 0, got {value!r}")
+        raise ValueError(f"tolerance {name}: a ± bound must be >= 0, got {excerpt(value)}")
     if arr.ndim == 0:
         return float(arr)
     arr.setflags(write=False)
@@ -89,12 +91,7 @@ class Tolerances:
         """
         if joint_types is None or set(joint_types) == {"R"}:
             return Tolerances(theta=self.theta)
-        B = self.as_array(len(joint_types))
-        prismatic = np.array([c == "P" for c in joint_types])
-        out = np.zeros_like(B)
-        out[~prismatic, 2] = B[~prismatic, 2]
-        out[prismatic, 3] = B[prismatic, 3]
-        return Tolerances.from_array(out)
+        return Tolerances.from_array(self.as_array(len(joint_types)) * repeatability_mask(joint_types))
 
     def static(self, joint_types: str | None = None) -> Tolerances:
         """The complement of :meth:`repeatability`: the machining/assembly bounds only."""
@@ -130,9 +127,19 @@ class Tolerances:
         return f"Tolerances(a={t['a_mm']} mm, d={t['d_mm']} mm, alpha={t['alpha_deg']} deg, theta={t['theta_deg']} deg)"
 
 
+def repeatability_mask(joint_types: str) -> np.ndarray:
+    """``(n, 4)`` bool, columns (alpha, a, theta, d): True for the joint variables (seed §3.3) — θ of a
+    revolute joint, d of a prismatic one. What :meth:`Tolerances.repeatability` keeps."""
+    prismatic = np.array([c == "P" for c in joint_types], dtype=bool)
+    mask = np.zeros((len(joint_types), 4), dtype=bool)
+    mask[~prismatic, 2] = True
+    mask[prismatic, 3] = True
+    return mask
+
+
 def check_distribution(distribution: str) -> str:
     if distribution not in DISTRIBUTIONS:
-        raise ValueError(f"distribution: expected one of {DISTRIBUTIONS}, got {distribution!r}")
+        raise ValueError(f"distribution: expected one of {DISTRIBUTIONS}, got {excerpt(distribution)}")
     return distribution
 
 
@@ -145,5 +152,5 @@ def parameter_std(bounds: np.ndarray, distribution: str = "uniform", k_sigma: fl
     if distribution == "uniform":
         return np.asarray(bounds) / math.sqrt(3.0)
     if not (k_sigma > 0 and math.isfinite(k_sigma)):
-        raise ValueError(f"k_sigma: expected a positive number, got {k_sigma!r}")
+        raise ValueError(f"k_sigma: expected a positive number, got {excerpt(k_sigma)}")
     return np.asarray(bounds) / k_sigma

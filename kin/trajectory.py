@@ -13,6 +13,7 @@ import dataclasses
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from ._checks import count
 from .kinematics import fkine
 from .propagation import Ellipsoid, WorstCase, covariance, ellipsoid, worst_case
 from .robot import DHRobot
@@ -60,8 +61,7 @@ def joint_path(
         raise ValueError("waypoints: must be finite")
     if profile not in PROFILES:
         raise ValueError(f"profile: expected one of {PROFILES}, got {profile!r}")
-    if isinstance(samples_per_segment, bool) or not isinstance(samples_per_segment, int) or samples_per_segment < 1:
-        raise ValueError(f"samples_per_segment: expected an integer >= 1, got {samples_per_segment!r}")
+    samples_per_segment = count("samples_per_segment", samples_per_segment)
     if not (segment_time > 0 and np.isfinite(segment_time)):
         raise ValueError(f"segment_time: expected a positive number of seconds, got {segment_time!r}")
     m = W.shape[0]

@@ -222,3 +222,105 @@ def test_yaml_files_are_plain_data(tmp_path):
     p.write_text("- just\n- a list\n")
     with pytest.raises(RobotDefinitionError, match="expected a table at top level"):
         kin.load_robot(p)
+
+
+# -- robot files from bytes (what the viewer's upload calls), bounded whatever the input ----------
+
+
+def test_robot_from_bytes_reads_what_load_robot_reads():
+    from kin.robotfile import ROBOT_DIR, robot_from_bytes
+
+    for name in ("puma560.toml", "puma560.yaml", "stanford.toml"):
+        path = ROBOT_DIR / name
+        assert robot_from_bytes(path.read_bytes(), name) == kin.load_robot(path)
+    assert robot_from_bytes((ROBOT_DIR / "puma560.yaml").read_bytes(), "x.YML") == kin.puma560()
+    with pytest.raises(RobotDefinitionError, match="must end in .yaml or .yml"):
+        robot_from_bytes((ROBOT_DIR / "puma560.yaml").read_bytes(), "robot.txt")
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("a: &x [1, 2]\nname: *x\n", r"anchor \(&x\)"),
+        ("name: *x\n", r"alias \(\*x\)"),
+        ("base: &b {xyz: [0, 0, 0]}\ntool:\n  <<: *b\n", "anchors or aliases"),
+        ("format: " + "9" * 10_000 + "\n", "not a robot file"),
+        ("name: " + "[" * 5000 + "\n", "not"),
+    ],
+)
+def test_yaml_without_anchors_aliases_or_unbounded_values(text, match):
+    from kin.robotfile import robot_from_bytes
+
+    with pytest.raises(RobotDefinitionError, match=match) as info:
+        robot_from_bytes(text.encode(), "r.yaml")
+    assert len(str(info.value)) < 400
+
+
+def test_error_messages_quote_only_a_short_excerpt(tmp_path):
+    from kin.robotfile import MAX_FILE_BYTES, robot_from_bytes
+
+    huge = "x" * 200_000
+    good = (kin.robotfile.ROBOT_DIR / "planar2.toml").read_text()
+    for text, where in [(good.replace('convention = "standard"', f'convention = "{huge}"'), "convention"),
+                        (good.replace("[[links]]", f"[[links]]\nzz{huge} = 1", 1), "unknown key"),
+                        (good.replace("[named_poses]", f'[named_poses]\nhuge = ["{huge}", 0]'), "named_poses.huge")]:
+        with pytest.raises(RobotDefinitionError, match=where) as info:
+            robot_from_bytes(text.encode(), "r.toml")
+        assert len(str(info.value)) < 400, str(info.value)[:500]
+    with pytest.raises(RobotDefinitionError, match="at most 1,048,576"):
+        robot_from_bytes(b"#" * (MAX_FILE_BYTES + 1), "big.toml")
+    big = tmp_path / "big.yaml"
+    big.write_bytes(b"#" * (MAX_FILE_BYTES + 1))
+    with pytest.raises(RobotDefinitionError, match="at most"):
+        kin.load_robot(big)
+    with pytest.raises(RobotDefinitionError, match="not a UTF-8"):
+        robot_from_bytes(b"\xff\xfe", "r.yaml")
+    data = kin.robotfile.robot_to_dict(kin.load_robot("planar2"))
+    data["links"][0]["a"] = 10**400  # a YAML integer beyond the float range
+    with pytest.raises(RobotDefinitionError, match=r"links\[0\]\.a: must be finite"):
+        kin.robot_from_dict(data)
+
+
+# -- one place for the joint units and the home pose ------------------------------------------------
+
+
+def test_home_pose_and_display_units():
+    puma, stanford = kin.puma560(), kin.load_robot("stanford")
+    np.testing.assert_array_equal(puma.home_pose(), next(iter(puma.named_poses.values())))
+    assert np.all(make().home_pose() == 0) and make().home_pose().shape == (2,)
+    q = np.array([0.1, -0.2, 0.3, 0.4, 0.5, 0.6])
+    shown = stanford.to_display(q)
+    assert stanford.display_units == tuple("deg" if c == "R" else "mm" for c in stanford.joint_types)
+    for i, c in enumerate(stanford.joint_types):
+        assert shown[i] == pytest.approx(np.degrees(q[i]) if c == "R" else q[i] * 1e3)
+    np.testing.assert_allclose(stanford.from_display(shown), q, rtol=1e-15)
+    np.testing.assert_allclose(stanford.from_display(np.tile(shown, (3, 1))), np.tile(q, (3, 1)), rtol=1e-15)
+    with pytest.raises(ValueError, match="--q-deg: must be finite"):
+        stanford.from_display([np.nan] * 6, "--q-deg")
+
+
+def test_repeatability_mask_is_the_joint_variables():
+    from kin.tolerances import repeatability_mask
+
+    m = repeatability_mask("RRPR")
+    assert m.shape == (4, 4) and m.sum() == 4
+    assert m[:, 2].tolist() == [True, True, False, True] and m[:, 3].tolist() == [False, False, True, False]
+    tol = kin.Tolerances(alpha=1e-4, a=1e-4, theta=2e-4, d=3e-4)
+    np.testing.assert_array_equal(tol.repeatability("RRPR").as_array(4), tol.as_array(4) * m)
+
+
+def test_shared_checks():
+    from kin._checks import count, excerpt, rng
+
+    assert count("n", 3) == 3 and count("n", np.int64(5), 2, 9) == 5
+    for bad in (True, 2.0, "3", None):
+        with pytest.raises(ValueError, match="n: expected an integer >= 1"):
+            count("n", bad)
+    with pytest.raises(ValueError, match=r"frame: expected a link frame number in \[1, 6\], got 9"):
+        count("frame", 9, 1, 6, what="a link frame number")
+    g = np.random.default_rng(1)
+    assert rng(g) is g
+    assert rng(7).random() == np.random.default_rng(7).random()
+    with pytest.raises(ValueError, match="seed: expected an integer >= 0"):
+        rng(-1)
+    assert len(excerpt(list(range(10**6)))) <= 80 and len(excerpt("x" * 10**6)) <= 80
