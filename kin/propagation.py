@@ -13,9 +13,9 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from scipy import optimize, stats
-from scipy.stats import qmc
 
+from ._checks import count
+from ._checks import rng as make_rng
 from .kinematics import fkine, param_jacobian, pose_error
 from .robot import DHRobot
 from .tolerances import Tolerances, check_distribution, parameter_std
@@ -127,6 +127,8 @@ def _maximise(robot, q1, T0, B, mask, x0, objective):
         value, grad = objective(e, param_jacobian(robot, q1, delta)[:3][:, mask])
         return -value, -grad
 
+    from scipy import optimize
+
     bounds = list(zip(-B[mask], B[mask], strict=True))
     res = optimize.minimize(f, x0, jac=True, method="L-BFGS-B", bounds=bounds)
     return res.x, -float(res.fun)
@@ -227,6 +229,14 @@ def covariance(
     return np.einsum("...ik,k,...jk->...ij", Gf, var.reshape(-1), Gf)
 
 
+def chi2_quantile(p: float, k: int) -> float:
+    """The ``p`` quantile of χ² with ``k`` degrees of freedom (= ``scipy.stats.chi2.ppf``, from
+    :mod:`scipy.special`, which loads in a fraction of the time of :mod:`scipy.stats`)."""
+    from scipy.special import gammaincinv
+
+    return 2.0 * float(gammaincinv(k / 2.0, p))
+
+
 @dataclasses.dataclass(frozen=True)
 class Ellipsoid:
     """Confidence ellipsoid ``xᵀ Σ⁻¹ x <= χ²_k(p)`` of a k-dimensional Gaussian error.
@@ -264,11 +274,82 @@ def ellipsoid(cov, confidence: float = 0.95) -> Ellipsoid:
     k = cov.shape[-1]
     w, V = np.linalg.eigh(0.5 * (cov + np.swapaxes(cov, -1, -2)))
     w, V = w[..., ::-1], V[..., ::-1]
-    scale = math.sqrt(stats.chi2.ppf(confidence, k))
+    scale = math.sqrt(chi2_quantile(confidence, k))
     return Ellipsoid(radii=scale * np.sqrt(np.clip(w, 0.0, None)), axes=V, confidence=confidence, scale=scale)
 
 
 # -- Monte Carlo on the exact kinematics -------------------------------------------------------------
+
+MAX_SAMPLES = 1_000_000_000
+"""The ceiling of :func:`monte_carlo`: at most this many pose evaluations (samples × poses). At about
+10⁶ samples/s for one pose on this project's 2-core machine that is some 17 minutes; more is refused."""
+
+EXACT_NORM_VALUES = 1 << 22
+"""With ``keep_errors=False``, ``|e_p|`` of every sample is kept, and quantiles are exact, while
+samples × poses is at most this (4 Mi values, 32 MB). Beyond it the quantiles come from a log-binned
+histogram (:data:`HISTOGRAM_DECADES` decades in at most :data:`HISTOGRAM_BINS` bins per pose), so
+memory does not grow with the sample count."""
+
+HISTOGRAM_BINS = 1 << 14
+HISTOGRAM_DECADES = 8
+"""The histogram spans from 10⁻⁶ to 10² times the largest ``|e_p|`` of the first chunk of samples
+(values outside it are counted and interpolated to the exact minimum and maximum). With 2¹⁴ bins
+one bin is 10^(8/16384) - 1 = 0.11 % wide: a quantile read from it is within 0.11 % (relative) of the
+exact quantile of the same samples. Above 1024 poses the bins per pose shrink to keep the histogram
+at 128 MB (2²⁴ / poses bins, at least 1024: 1.8 %)."""
+
+MAX_KEPT_BYTES = 1 << 31
+"""``keep_errors=True`` keeps every error vector (48 bytes per sample and pose): refused above 2 GiB."""
+
+
+class _NormHistogram:
+    """Counts of ``|e_p|`` per pose in log-spaced bins (see :data:`HISTOGRAM_BINS`)."""
+
+    def __init__(self, first: np.ndarray, poses: int) -> None:
+        self.bins = int(min(HISTOGRAM_BINS, max(1024, (1 << 24) // max(poses, 1))))
+        top = first.max(axis=0).reshape(-1)
+        top = np.where(top > 0, top, 1.0)  # all zero so far (zero tolerances): any range will do
+        self.log_lo = np.log(top) + math.log(10.0) * (2 - HISTOGRAM_DECADES)
+        self.step = math.log(10.0) * HISTOGRAM_DECADES / self.bins
+        self.counts = np.zeros((top.size, self.bins + 2), dtype=np.int64)  # [under, bins..., over]
+        self.min = np.full(top.size, np.inf)
+        self.max = np.zeros(top.size)
+
+    def add(self, norms: np.ndarray) -> None:
+        x = norms.reshape(norms.shape[0], -1)  # (k, poses)
+        with np.errstate(divide="ignore"):
+            idx = np.floor((np.log(x) - self.log_lo) / self.step)
+        idx = np.clip(np.nan_to_num(idx, nan=-1.0, neginf=-1.0), -1, self.bins).astype(np.int64) + 1
+        flat = idx + (self.bins + 2) * np.arange(x.shape[1])
+        self.counts += np.bincount(flat.ravel(), minlength=self.counts.size).reshape(self.counts.shape)
+        np.minimum(self.min, x.min(axis=0), out=self.min)
+        np.maximum(self.max, x.max(axis=0), out=self.max)
+
+    def quantile(self, p: np.ndarray) -> np.ndarray:
+        """``(len(p), poses)``: each quantile located in its bin, log-linearly inside it."""
+        n = self.counts[0].sum()
+        cum = np.cumsum(self.counts, axis=1)
+        out = np.empty((p.size, self.counts.shape[0]))
+        for j in range(self.counts.shape[0]):
+            for i, pi in enumerate(p):
+                target = pi * n
+                b = int(np.searchsorted(cum[j], max(target, 1e-300), side="left"))
+                b = min(b, self.bins + 1)
+                below = cum[j, b - 1] if b else 0
+                frac = (target - below) / max(self.counts[j, b], 1)
+                lo_edge = math.exp(self.log_lo[j] + (b - 1) * self.step)
+                hi_edge = lo_edge * math.exp(self.step)
+                if b == 0:  # below the histogram: between the exact minimum and its lower edge
+                    lo_edge, hi_edge = self.min[j], math.exp(self.log_lo[j])
+                elif b == self.bins + 1:  # above it: up to the exact maximum
+                    lo_edge, hi_edge = lo_edge, self.max[j]
+                lo_edge, hi_edge = min(lo_edge, self.max[j]), min(hi_edge, self.max[j])
+                lo_edge, hi_edge = max(lo_edge, self.min[j]), max(hi_edge, self.min[j])
+                if lo_edge > 0 and hi_edge > 0:
+                    out[i, j] = lo_edge * (hi_edge / lo_edge) ** frac
+                else:
+                    out[i, j] = lo_edge + frac * (hi_edge - lo_edge)
+        return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -278,17 +359,21 @@ class MonteCarloResult:
     Attributes:
         errors: ``(n_samples, ..., 6)`` position (m) and rotation vector (rad), or ``None`` when
             ``keep_errors=False``.
-        position_norm: ``(n_samples, ...)`` ``|e_p|`` (m).
+        position_norm: ``(n_samples, ...)`` ``|e_p|`` (m); ``None`` when ``keep_errors=False`` and
+            samples × poses exceeds :data:`EXACT_NORM_VALUES` (the quantiles then come from a
+            histogram, within 0.11 %).
         mean: ``(..., 6)`` sample mean.
         covariance: ``(..., 6, 6)`` sample covariance (position block first).
         axis_max: ``(..., 3)`` sample maxima of ``|e_x|, |e_y|, |e_z|`` (m).
         global_error: ``(...)`` eq. (11) from the sample maxima (m).
         orientation_max: ``(..., 3)`` sample maxima of each ``|rotation-vector component|`` (rad).
         n_samples, distribution, sampler: how it was drawn.
+        norm_max: ``(...)`` the largest ``|e_p|`` (m).
+        quantile_method: ``"exact"`` or ``"histogram"``.
     """
 
     errors: np.ndarray | None
-    position_norm: np.ndarray
+    position_norm: np.ndarray | None
     mean: np.ndarray
     covariance: np.ndarray
     axis_max: np.ndarray
@@ -297,10 +382,19 @@ class MonteCarloResult:
     n_samples: int
     distribution: str
     sampler: str
+    norm_max: np.ndarray | None = None
+    quantile_method: str = "exact"
+    _histogram: _NormHistogram | None = dataclasses.field(default=None, repr=False, compare=False)
 
     def quantile(self, p) -> np.ndarray:
         """Quantile(s) ``p`` of ``|e_p|`` over the samples (m), shape ``p.shape + (...)``."""
-        return np.quantile(self.position_norm, p, axis=0)
+        if self.position_norm is not None:
+            return np.quantile(self.position_norm, p, axis=0)
+        pa = np.asarray(p, dtype=float)
+        if not np.all((pa >= 0) & (pa <= 1)):
+            raise ValueError("Quantiles must be in the range [0, 1]")
+        batch = self.global_error.shape
+        return self._histogram.quantile(pa.reshape(-1)).reshape(pa.shape + batch)
 
     def summary(self) -> str:
         q50, q95, q99 = (float(np.ravel(self.quantile(p))[0]) * 1e3 for p in (0.5, 0.95, 0.99))
@@ -330,7 +424,7 @@ def sample_deviations(
     ``sampler="sobol"`` uses a scrambled Sobol sequence (scipy.stats.qmc) instead of pseudo-random
     numbers. Parameters with a zero bound stay exactly zero.
     """
-    return _Sampler(robot, tol, distribution, seed, sampler, k_sigma).draw(n_samples)
+    return _Sampler(robot, tol, distribution, seed, sampler, k_sigma).draw(count("n_samples", n_samples, 0))
 
 
 class _Sampler:
@@ -344,9 +438,13 @@ class _Sampler:
         self.sd = parameter_std(self.B, distribution, k_sigma)[self.mask]
         self.lim = self.B[self.mask]
         self.distribution = distribution
-        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        self.rng = make_rng(seed)
         m = int(self.mask.sum())
-        self.sobol = qmc.Sobol(d=m, scramble=True, rng=self.rng) if (sampler == "sobol" and m) else None
+        self.sobol = None
+        if sampler == "sobol" and m:
+            from scipy.stats import qmc
+
+            self.sobol = qmc.Sobol(d=m, scramble=True, rng=self.rng)
 
     def draw(self, k: int) -> np.ndarray:
         """``(k, n, 4)`` deviations; parameters with a zero bound are exactly zero."""
@@ -358,7 +456,9 @@ class _Sampler:
             if self.distribution == "uniform":
                 x = (2.0 * u - 1.0) * self.lim
             else:
-                x = stats.norm.ppf(np.clip(u, 1e-12, 1 - 1e-12)) * self.sd
+                from scipy.special import ndtri  # the standard normal quantile
+
+                x = ndtri(np.clip(u, 1e-12, 1 - 1e-12)) * self.sd
         elif self.distribution == "uniform":
             x = self.rng.random((k, m))  # in-place scaling: these arrays are large on the hot path
             x *= 2.0
@@ -372,12 +472,6 @@ class _Sampler:
         out = np.zeros((k, self.n * 4))
         out[:, np.flatnonzero(self.mask.ravel())] = x
         return out.reshape(k, self.n, 4)
-
-
-def _check_count(name: str, value, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise ValueError(f"{name}: expected an integer >= {minimum}, got {value!r}")
-    return int(value)
 
 
 def monte_carlo(
@@ -396,21 +490,33 @@ def monte_carlo(
     """Monte Carlo of the exact perturbed kinematics.
 
     Each sample is one perturbed robot (deviations from :func:`sample_deviations`), evaluated at
-    every pose of ``q (..., n)``. Work is done in chunks of ``chunk_size`` samples so memory stays
-    bounded (the kept ``errors`` array is the only thing that grows with ``n_samples``; pass
-    ``keep_errors=False`` to drop it). ``progress(done, total)`` is called after each chunk.
+    every pose of ``q (..., n)``. Work is done in chunks of ``chunk_size`` samples (divided among
+    the poses). With ``keep_errors=True`` every error vector is kept (``.errors``; refused above
+    :data:`MAX_KEPT_BYTES`). With ``keep_errors=False`` only streaming statistics are: running
+    moments about the first chunk's mean (mean, covariance), the maxima, and ``|e_p|`` for the
+    quantiles — exactly up to :data:`EXACT_NORM_VALUES` values, beyond in a fixed log-binned
+    histogram (within 0.11 %, see :data:`HISTOGRAM_BINS`) — so memory does not depend on
+    ``n_samples``. At most :data:`MAX_SAMPLES` samples × poses. ``progress(done, total)`` is
+    called after each chunk.
     """
-    n_samples = _check_count("n_samples", n_samples, 2)
-    chunk_size = _check_count("chunk_size", chunk_size)
     q = robot.check_q(q)
     batch = q.shape[:-1]
+    poses = math.prod(batch)
+    n_samples = count("n_samples", n_samples, 2, max(2, MAX_SAMPLES // max(poses, 1)))
+    chunk_size = count("chunk_size", chunk_size)
+    if keep_errors and n_samples * poses * 48 > MAX_KEPT_BYTES:
+        raise ValueError(f"n_samples: keeping {n_samples:,} error vectors at {poses} pose(s) needs "
+                         f"{n_samples * poses * 48 / 2**30:.1f} GiB; pass keep_errors=False for streaming statistics")
     sampler_ = _Sampler(robot, tol, distribution, seed, sampler, k_sigma)
     T0 = fkine(robot, q)
-    per_chunk = max(1, chunk_size // max(1, math.prod(batch)))
+    per_chunk = max(1, chunk_size // max(1, poses))
     errors = np.empty((n_samples,) + batch + (6,)) if keep_errors else None
-    norms = np.empty((n_samples,) + batch)
+    exact = keep_errors or n_samples * poses <= EXACT_NORM_VALUES
+    norms = np.empty((n_samples,) + batch) if exact else None
+    hist = None
     s1 = np.zeros(batch + (6,))
     abs_max = np.zeros(batch + (6,))
+    norm_max = np.zeros(batch)
     done = 0
     # accumulate about the first chunk's mean, for a numerically stable covariance
     shift = None
@@ -425,7 +531,14 @@ def monte_carlo(
         s1 += c.sum(axis=0)
         s2 += np.einsum("k...i,k...j->...ij", c, c)
         np.maximum(abs_max, np.abs(e).max(axis=0), out=abs_max)
-        norms[done : done + k] = np.linalg.norm(e[..., :3], axis=-1)
+        nk = np.linalg.norm(e[..., :3], axis=-1)
+        np.maximum(norm_max, nk.max(axis=0), out=norm_max)
+        if norms is not None:
+            norms[done : done + k] = nk
+        else:
+            if hist is None:
+                hist = _NormHistogram(nk, poses)
+            hist.add(nk)
         if errors is not None:
             errors[done : done + k] = e
         done += k
@@ -444,4 +557,7 @@ def monte_carlo(
         n_samples=n_samples,
         distribution=distribution,
         sampler=sampler,
+        norm_max=norm_max,
+        quantile_method="exact" if norms is not None else "histogram",
+        _histogram=hist,
     )

@@ -209,7 +209,7 @@ def test_quantiles_of_the_error_norm(puma):
 @pytest.mark.parametrize(
     "call, match",
     [
-        (lambda r: kin.monte_carlo(r, Q, TOL, n_samples=0), "n_samples: expected an integer >= 2"),
+        (lambda r: kin.monte_carlo(r, Q, TOL, n_samples=0), "n_samples: expected an integer in \\[2, "),
         (lambda r: kin.monte_carlo(r, Q, TOL, n_samples=2.5), "n_samples"),
         (lambda r: kin.monte_carlo(r, Q, TOL, distribution="cauchy"), "distribution: expected one of"),
         (lambda r: kin.monte_carlo(r, Q, TOL, sampler="lhs"), "sampler: expected"),
@@ -225,3 +225,73 @@ def test_quantiles_of_the_error_norm(puma):
 def test_bad_propagation_inputs_are_clear_errors(puma, call, match):
     with pytest.raises((ValueError, TypeError), match=match):
         call(puma)
+
+
+# -- Monte Carlo in bounded memory ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("distribution", ["uniform", "normal"])
+def test_streaming_monte_carlo_matches_the_kept_samples(puma, monkeypatch, distribution):
+    """keep_errors=False past the exact limit: the same moments and maxima to rounding, and
+    histogram quantiles within the documented 0.11 % of the exact quantiles of the same samples."""
+    import kin.propagation as P
+
+    full = kin.monte_carlo(puma, Q, TOL, n_samples=60_000, seed=4, distribution=distribution, chunk_size=7000)
+    monkeypatch.setattr(P, "EXACT_NORM_VALUES", 1000)
+    lean = kin.monte_carlo(puma, Q, TOL, n_samples=60_000, seed=4, distribution=distribution, chunk_size=7000,
+                           keep_errors=False)
+    assert lean.errors is None and lean.position_norm is None and lean.quantile_method == "histogram"
+    np.testing.assert_allclose(lean.mean, full.mean, rtol=1e-9, atol=1e-18)
+    np.testing.assert_allclose(lean.covariance, full.covariance, rtol=1e-9, atol=1e-20)
+    np.testing.assert_array_equal(lean.axis_max, full.axis_max)
+    assert lean.norm_max == pytest.approx(full.position_norm.max(), rel=1e-15)
+    p = [0.01, 0.5, 0.95, 0.99]
+    np.testing.assert_allclose(lean.quantile(p), np.quantile(full.position_norm, p), rtol=1.2e-3)
+    assert lean.quantile(1.0) == pytest.approx(full.position_norm.max())
+    assert "Monte Carlo" in lean.summary()
+
+
+def test_streaming_quantiles_over_several_poses(puma, monkeypatch):
+    import kin.propagation as P
+
+    Qs = np.stack([Q, 0.5 * Q, np.zeros(6)])
+    full = kin.monte_carlo(puma, Qs, TOL, n_samples=20_000, seed=2)
+    monkeypatch.setattr(P, "EXACT_NORM_VALUES", 10)
+    lean = kin.monte_carlo(puma, Qs, TOL, n_samples=20_000, seed=2, keep_errors=False)
+    assert lean.quantile([0.5, 0.95]).shape == (2, 3)
+    np.testing.assert_allclose(lean.quantile([0.5, 0.95]), full.quantile([0.5, 0.95]), rtol=1.2e-3)
+    zero = kin.monte_carlo(puma, Qs, kin.Tolerances(), n_samples=50, keep_errors=False)
+    assert np.all(zero.quantile([0.5, 1.0]) == 0)
+
+
+def test_monte_carlo_ceiling_and_kept_memory_are_refused_up_front(puma):
+    import kin.propagation as P
+
+    with pytest.raises(ValueError, match=r"n_samples: expected an integer in \[2, 1,000,000,000\]"):
+        kin.monte_carlo(puma, Q, TOL, n_samples=P.MAX_SAMPLES + 1, keep_errors=False)
+    with pytest.raises(ValueError, match=r"n_samples: expected an integer in \[2, 500,000,000\]"):
+        kin.monte_carlo(puma, np.stack([Q, Q]), TOL, n_samples=P.MAX_SAMPLES // 2 + 1, keep_errors=False)
+    with pytest.raises(ValueError, match="keep_errors=False"):
+        kin.monte_carlo(puma, Q, TOL, n_samples=100_000_000)  # 4.5 GiB of kept error vectors
+
+
+def test_import_kin_stays_light():
+    """scipy.stats / scipy.optimize (1.4 s) and the viewer load only where they are used."""
+    import subprocess
+    import sys
+
+    code = ("import sys, kin; import numpy as np; "
+            "kin.ellipsoid(kin.covariance(kin.puma560(), np.zeros(6), kin.Tolerances(a=1e-4))[:3, :3]); "
+            "print([m for m in ('scipy.stats', 'scipy.optimize', 'viser', 'viz') if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_chi2_quantile_matches_scipy_stats():
+    from scipy import stats
+
+    from kin.propagation import chi2_quantile
+
+    for k in (1, 2, 3, 6):
+        for p in (0.5, 0.9, 0.95, 0.997):
+            assert chi2_quantile(p, k) == pytest.approx(stats.chi2.ppf(p, k), rel=1e-12)
