@@ -11,7 +11,22 @@ import numpy as np
 import kin
 from kin import calibration as C
 
-from .common import add_tolerance_args, robot_from_args, tolerances_from_args
+from .common import (
+    CLIError,
+    add_force_arg,
+    add_tolerance_args,
+    check_count,
+    check_positive,
+    check_seed,
+    prepare_out_dir,
+    prepare_out_file,
+    robot_from_args,
+    tolerances_from_args,
+    writing_to,
+)
+
+REPORT_FILES = ("report.md", "identified.csv", "summary.json", "before_after.png")
+"""What ``armtol calibrate`` writes into its ``--out`` folder."""
 
 
 def add_parser(sub) -> None:
@@ -28,7 +43,12 @@ def add_parser(sub) -> None:
                    help="tool point offset in the last link frame, mm")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--simulate", action="store_true", help="simulate a real robot and its measurements (default)")
-    src.add_argument("--measurements", help="CSV: q1..qn [deg|mm], x_mm, y_mm, z_mm (+ rx_deg, ry_deg, rz_deg)")
+    src.add_argument("--measurements", metavar="FILE",
+                     help="CSV: q1..qn [deg|mm], x_mm, y_mm, z_mm (+ rx_deg, ry_deg, rz_deg); "
+                     "--simulate-to writes one, kin.calibration.save_measurements too")
+    p.add_argument("--simulate-to", metavar="FILE",
+                   help="also write the simulated measurements of the --poses identification poses to this CSV, "
+                   "in the format --measurements reads (refused if it exists, unless --force)")
     p.add_argument("--poses", type=int, default=100, help="measured poses for identification (simulation)")
     p.add_argument("--holdout", type=int, default=50, help="held-out validation poses (simulation), or for a "
                    "file the number of its rows kept for validation (default 50, at most a third)")
@@ -36,13 +56,15 @@ def add_parser(sub) -> None:
     p.add_argument("--select-from", type=int, default=0,
                    help="choose the --poses measurement poses from this many random candidates (observability)")
     p.add_argument("--estimate-base", action="store_true",
-                   help="also identify the base transform (where the tracker sees the robot)")
+                   help="also identify the base transform (where the tracker sees the robot): a small correction "
+                   "of the robot file's [base], not a registration from scratch (see the README)")
     p.add_argument("--estimate-tool", action="store_true", help="also identify the tool transform")
-    p.add_argument("--noise-mm", type=float, default=0.01, help="measurement noise, mm (1 sigma)")
-    p.add_argument("--noise-deg", type=float, default=0.001, help="orientation measurement noise, deg (1 sigma)")
+    p.add_argument("--noise-mm", type=float, default=0.01, help="measurement noise, mm (1 sigma, > 0)")
+    p.add_argument("--noise-deg", type=float, default=0.001, help="orientation measurement noise, deg (1 sigma, > 0)")
     add_tolerance_args(p)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="reports/calibration", help="report folder")
+    p.add_argument("--seed", type=int, default=0, help="random seed (an integer >= 0)")
+    p.add_argument("--out", default="reports/calibration", help="report folder (default reports/calibration)")
+    add_force_arg(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=run)
 
@@ -53,13 +75,11 @@ def _well_conditioned(robot: kin.DHRobot, q: np.ndarray, ratio: float = 0.02) ->
     return q[s[:, min(2, s.shape[1] - 1)] > ratio * s[:, 0]]
 
 
-def _compensate(robot, identified, q_target):
-    """Commands for the identified robot (its table, base and tool) to reach the nominal targets."""
-    targets = kin.fkine(robot, q_target)
-    q_cmd, err = C.inverse_kinematics(identified, targets, q_target, position_only=True)
-    if np.any(err > 1e-9):
-        raise ValueError("compensation: some held-out targets were not reached")
-    return q_cmd
+def _coefficient(fixed: str, partner: str, c: float) -> dict:
+    """A confounding coefficient in display units: 1 unit of ``fixed`` acts like ``c`` units of ``partner``."""
+    u, k = C.parameter_unit(fixed)
+    up, kp = C.parameter_unit(partner)
+    return {"parameter": partner, "coefficient": c * kp / k, "unit": f"{up}/{u}"}
 
 
 def _stats(e: np.ndarray) -> dict:
@@ -68,28 +88,40 @@ def _stats(e: np.ndarray) -> dict:
             "e_g_mm": float(np.sqrt((np.abs(e).max(axis=0) ** 2).sum()) * 1e3)}
 
 
+MAX_POSES = 100_000
+"""Bound of --poses, --holdout and --select-from (the identification Jacobian grows with them)."""
+
+
 def run(args) -> int:
     robot = robot_from_args(args)
-    rng = np.random.default_rng(args.seed)
-    pn, on = args.noise_mm * 1e-3, np.radians(args.noise_deg)
-    if pn <= 0 or on <= 0:
-        raise ValueError("--noise-mm and --noise-deg: expected positive standard deviations")
+    pn = check_positive("--noise-mm", args.noise_mm) * 1e-3
+    on = np.radians(check_positive("--noise-deg", args.noise_deg))
+    rng = np.random.default_rng(check_seed(args.seed))
+    check_count("--holdout", args.holdout, 1, MAX_POSES)
+    prepare_out_dir(args.out, args.force, REPORT_FILES, create=False)  # refuse before the work, not after
+    frames = tuple(f for f, on_ in (("base", args.estimate_base), ("tool", args.estimate_tool)) if on_)
     true_delta = None
     if args.measurements:
+        if args.simulate_to:
+            raise CLIError("--simulate-to: writes simulated measurements; it does not go with --measurements")
         data = kin.load_measurements(args.measurements, robot)
         m = data.q.shape[0]
         n_hold = min(args.holdout, m // 3)
         order = rng.permutation(m)
         train = C.Measurements(data.q[order[n_hold:]], data.measured[order[n_hold:]])
         hold = C.Measurements(data.q[order[:n_hold]], data.measured[order[:n_hold]])
+        if n_hold < 1:
+            raise CLIError(f"--measurements {args.measurements}: {m} rows; need at least 3 (a third is held out)")
+        source = f"--measurements {args.measurements}: {train.q.shape[0]} rows (after {n_hold} held out)"
     else:
-        if args.poses < 2 or args.holdout < 1:
-            raise ValueError("--poses: expected at least 2, --holdout at least 1")
+        check_count("--poses", args.poses, 2, MAX_POSES)
+        if args.select_from:
+            check_count("--select-from", args.select_from, args.poses, MAX_POSES)
         tol = tolerances_from_args(args, robot)
         if tol.is_zero():
             tol = kin.Tolerances.from_mm_deg(a=0.5, d=0.5, alpha=0.05, theta=0.05)
         if args.select_from:
-            cand = C.random_poses(robot, max(args.select_from, args.poses), rng)
+            cand = C.random_poses(robot, args.select_from, rng)
             q_train = cand[C.select_poses(robot, cand, args.poses, args.full_pose, position_noise=pn,
                                           orientation_noise=on)]
         else:
@@ -99,8 +131,22 @@ def run(args) -> int:
         # held-out targets away from singularities, where a compensation can be judged at all
         q_hold = _well_conditioned(robot, C.random_poses(robot, 4 * args.holdout, rng))[: args.holdout]
         hold = C.simulate_measurements(robot, q_hold, tol, pn, on, False, rng, true_delta=true_delta)
-    frames = tuple(f for f, on_ in (("base", args.estimate_base), ("tool", args.estimate_tool)) if on_)
-    res = kin.calibrate(robot, train.q, train.measured, position_noise=pn, orientation_noise=on, frames=frames)
+        source = f"--poses {args.poses}"
+        if args.simulate_to:
+            path = prepare_out_file(args.simulate_to, args.force, "--simulate-to")
+            with writing_to("--simulate-to", path):
+                C.save_measurements(path, robot, train)
+    # enough equations for the parameters these poses can identify?
+    ident = C.identifiability(robot, train.q, train.full_pose, position_noise=pn, orientation_noise=on, frames=frames)
+    rows = 6 if train.full_pose else 3
+    if train.q.shape[0] * rows <= ident.rank:
+        need = ident.rank // rows + 1
+        raise CLIError(f"{source}: {train.q.shape[0]} poses give {train.q.shape[0] * rows} equations for "
+                       f"{ident.rank} identifiable parameters; give at least {need} poses")
+    try:
+        res = kin.calibrate(robot, train.q, train.measured, position_noise=pn, orientation_noise=on, frames=frames)
+    except ValueError as exc:
+        raise CLIError(f"{source}: {exc}") from None
     identified = res.robot(robot)
     P_hold = hold.measured[:, :3, 3] if hold.full_pose else hold.measured
     before = P_hold - kin.fkine(robot, hold.q)[:, :3, 3]
@@ -113,14 +159,14 @@ def run(args) -> int:
         "of": len(res.identifiability.parameters), "frames": list(frames),
         "condition_number": res.identifiability.condition_number,
         "observability": res.identifiability.indices,
-        "held_fixed": {k: [(p, c) for p, c in v] for k, v in res.identifiability.confounded.items()},
+        "held_fixed": {k: [_coefficient(k, p, c) for p, c in v] for k, v in res.identifiability.confounded.items()},
         "holdout_before": _stats(before), "holdout_after": _stats(after),
         "noise_rms_mm": float(pn * np.sqrt(3) * 1e3), "sigma": res.sigma,
     }
     if true_delta is not None:
         # compensation on the true (simulated) robot, at the held-out targets
         goal = kin.fkine(robot, hold.q)[:, :3, 3]
-        q_cmd = _compensate(robot, identified, hold.q)
+        q_cmd = kin.compensate(robot, res, hold.q, position_only=True)
         comp = kin.fkine(robot, q_cmd, true_delta)[:, :3, 3] - goal
 
         def measure(q):
@@ -134,7 +180,7 @@ def run(args) -> int:
         path = joint_path(hold.q[:4], samples_per_segment=20)
         p_goal = kin.fkine(robot, path.q)[:, :3, 3]
         p_raw = kin.fkine(robot, path.q, true_delta)[:, :3, 3] - p_goal
-        p_model = kin.fkine(robot, _compensate(robot, identified, path.q), true_delta)[:, :3, 3] - p_goal
+        p_model = kin.fkine(robot, kin.compensate(robot, res, path.q, position_only=True), true_delta)[:, :3, 3] - p_goal
         p_mirror = kin.mirror_compensate(robot, path.q, measure, iterations=3)
         ok_path = ~p_mirror.unreached
         summary["path"] = {
@@ -146,9 +192,9 @@ def run(args) -> int:
         ok = ~mirror.unreached  # targets whose re-aimed points the nominal model could not reach are left out
         summary["mirror_rms_mm_by_iteration"] = [float(np.sqrt(np.mean(e[ok] ** 2)) * 1e3) for e in mirror.errors]
         summary["mirror_unreached"] = int(mirror.unreached.sum())
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    _write_report(out, robot, res, summary, before, after, true_delta)
+    out = prepare_out_dir(args.out, args.force, REPORT_FILES)
+    with writing_to("--out", out):
+        _write_report(out, robot, res, summary, before, after, true_delta)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -178,8 +224,8 @@ def _write_report(out: Path, robot, res, summary, before, after, true_delta) -> 
     import matplotlib.pyplot as plt
 
     names = C.parameter_names(robot)
-    unit = np.array([1.0 if k in ("alpha", "theta") else 1e3 for k in kin.PARAM_NAMES] * robot.n)
-    to_disp = np.where(unit == 1.0, 180 / np.pi, 1e3)
+    units = [C.parameter_unit(nm)[0] for nm in names]
+    to_disp = np.array([C.parameter_unit(nm)[1] for nm in names])
     est = res.delta.ravel() * to_disp
     se = res.std_errors.ravel() * to_disp
     rows = ["| parameter | unit | identified | ± SE |" + (" true |" if true_delta is not None else ""),
@@ -187,7 +233,7 @@ def _write_report(out: Path, robot, res, summary, before, after, true_delta) -> 
     with (out / "identified.csv").open("w", encoding="utf-8") as fh:
         fh.write("parameter,unit,identified,std_error,identifiable" + (",true" if true_delta is not None else "") + "\n")
         for i, nm in enumerate(names):
-            u = "deg" if unit[i] == 1.0 else "mm"
+            u = units[i]
             t = f",{true_delta.ravel()[i] * to_disp[i]:.6g}" if true_delta is not None else ""
             fh.write(f"{nm},{u},{est[i]:.6g},{se[i]:.3g},{bool(res.identifiable.ravel()[i])}{t}\n")
             fixed = "held fixed" if not res.identifiable.ravel()[i] else f"{se[i]:.3g}"

@@ -7,6 +7,7 @@ The headless sub-commands never import the viewer: ``viz`` (and so viser) is imp
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from . import __version__
@@ -27,7 +28,16 @@ def _add_serve(sub) -> None:
     def run(args) -> int:
         from viz.server import serve  # the only place the viewer is imported
 
-        return serve(args)
+        status = serve(args)
+        # End the process here. The server is stopped; what is left is the interpreter's own
+        # finalisation (numba's thread pool, LLVM, viser's callback threads), which under CPU load
+        # takes seconds and would wait for a busy callback: Ctrl-C must be quick and certain.
+        import logging
+
+        logging.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
 
     p.set_defaults(func=run)
 
@@ -76,13 +86,40 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def _quiet_stdout() -> None:
+    """After a closed pipe (``armtol robots | head -1``): send whatever is still buffered to
+    /dev/null, so that the interpreter's final flush does not fail again."""
     try:
-        return int(args.func(args) or 0)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one command. Status 0 on success, 2 on bad input or an unusable path (one line on stderr,
+    ``armtol <cmd>: error: ...``, never a traceback), 130 on Ctrl-C. A reader that closes the pipe
+    early (``armtol robots | head -1``) ends the command quietly with status 0."""
+    command = "armtol"
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        command = f"armtol {args.command}"
+        status = int(args.func(args) or 0)
+        sys.stdout.flush()
+        return status
+    except BrokenPipeError:
+        _quiet_stdout()
+        return 0
     except (ValueError, TypeError) as exc:
-        print(f"armtol {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a path the command could not use; output paths are named by the command
+        where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
+        print(f"{command}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"{command}: error: out of memory (ask for less: fewer samples, poses or candidates)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

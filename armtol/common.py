@@ -1,13 +1,53 @@
-"""Command-line pieces shared by the sub-commands: robot, pose and tolerance options in mm/deg."""
+"""Command-line pieces shared by the sub-commands: robot, pose and tolerance options in mm/deg,
+checks that name the option a user typed, report folders that are never silently overwritten,
+and progress lines."""
 
 from __future__ import annotations
 
+import contextlib
+import math
+import os
 import sys
 import time
+from collections.abc import Iterable
+from pathlib import Path
 
 import numpy as np
 
 import kin
+from kin._checks import count, excerpt
+
+
+class CLIError(ValueError):
+    """A bad command line or an unusable path: ``armtol <cmd>: error: <message>``, status 2."""
+
+
+# -- checks that name the option -------------------------------------------------------------------
+
+
+def check_count(option: str, value: int, minimum: int = 1, maximum: int | None = None) -> int:
+    """An integer option within bounds, e.g. ``--samples``; the message names ``option``."""
+    try:
+        return count(option, value, minimum, maximum)
+    except ValueError as exc:
+        raise CLIError(str(exc)) from None
+
+
+def check_positive(option: str, value: float, allow_zero: bool = False) -> float:
+    """A finite number > 0 (or >= 0), e.g. ``--k-sigma``, ``--noise-mm``."""
+    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        raise CLIError(f"{option}: expected a finite number {'>= 0' if allow_zero else '> 0'}, got {value:g}")
+    return float(value)
+
+
+def check_seed(value: int) -> int:
+    """``--seed``: an integer >= 0 (what numpy's generators accept)."""
+    return check_count("--seed", value, 0)
+
+
+def add_force_arg(p) -> None:
+    p.add_argument("--force", action="store_true",
+                   help="overwrite armtol's own files in an existing report folder (nothing else there is touched)")
 
 
 def add_robot_args(p) -> None:
@@ -40,58 +80,146 @@ def robot_from_args(args) -> kin.DHRobot:
 
 
 def joint_values(robot: kin.DHRobot, args) -> np.ndarray:
-    """``q`` in SI from ``--q-deg`` (deg / mm) or ``--pose``; default: the first named pose or zeros."""
+    """``q`` in SI from ``--q-deg`` (deg / mm) or ``--pose``; default: the robot's home pose (its
+    first named pose, or zeros)."""
     if args.q_deg is not None and args.pose is not None:
-        raise ValueError("give either --q-deg or --pose, not both")
+        raise CLIError("give either --q-deg or --pose, not both")
     if args.pose is not None:
         if args.pose not in robot.named_poses:
             names = ", ".join(robot.named_poses) or "none"
-            raise ValueError(f"--pose: {args.pose!r} is not a named pose of {robot.name} (has: {names})")
+            raise CLIError(f"--pose: {excerpt(args.pose)} is not a named pose of {robot.name} (has: {names})")
         return robot.named_poses[args.pose].copy()
     if args.q_deg is None:
-        return next(iter(robot.named_poses.values())).copy() if robot.named_poses else np.zeros(robot.n)
+        return robot.home_pose()
     if len(args.q_deg) != robot.n:
-        raise ValueError(f"--q-deg: expected {robot.n} values for {robot.name}, got {len(args.q_deg)}")
+        raise CLIError(f"--q-deg: expected {robot.n} values for {robot.name}, got {len(args.q_deg)}")
     raw = np.asarray(args.q_deg, dtype=float)
     if not np.isfinite(raw).all():
-        raise ValueError("--q-deg: values must be finite")
-    return np.where(robot.is_revolute, np.radians(raw), raw * 1e-3)
+        raise CLIError("--q-deg: values must be finite")
+    return robot.from_display(raw, "--q-deg")
 
 
-def _per_link(name: str, values: list[float], n: int):
-    if len(values) == 1:
-        return values[0]
-    if len(values) != n:
-        raise ValueError(f"{name}: expected 1 value or {n} (one per link), got {len(values)}")
-    return values
+TOLERANCE_OPTIONS = (("--da-mm", "da_mm", "a"), ("--dd-mm", "dd_mm", "d"),
+                     ("--dalpha-deg", "dalpha_deg", "alpha"), ("--dtheta-deg", "dtheta_deg", "theta"))
 
 
 def tolerances_from_args(args, robot: kin.DHRobot) -> kin.Tolerances:
+    """The ± bounds of ``--da-mm``, ``--dd-mm``, ``--dalpha-deg``, ``--dtheta-deg`` (one value, or one per link)."""
     n = robot.n
-    try:
-        return kin.Tolerances.from_mm_deg(
-            a=_per_link("--da-mm", args.da_mm, n),
-            d=_per_link("--dd-mm", args.dd_mm, n),
-            alpha=_per_link("--dalpha-deg", args.dalpha_deg, n),
-            theta=_per_link("--dtheta-deg", args.dtheta_deg, n),
-        )
-    except ValueError as exc:
-        raise ValueError(f"{exc} (tolerances are ± bounds in mm / degrees)") from exc
+    given = {}
+    for option, attr, field in TOLERANCE_OPTIONS:
+        values = getattr(args, attr)
+        if len(values) not in (1, n):
+            raise CLIError(f"{option}: expected 1 value or {n} (one per link), got {len(values)}")
+        for v in values:
+            if not math.isfinite(v):
+                raise CLIError(f"{option}: must be finite, got {v:g}")
+            if v < 0:
+                raise CLIError(f"{option}: a ± bound must be >= 0, got {v:g} (tolerances are ± bounds in mm / degrees)")
+        given[field] = values[0] if len(values) == 1 else values
+    return kin.Tolerances.from_mm_deg(**given)
 
 
-def progress_bar(label: str, stream=None):
-    """A ``progress(done, total)`` callback drawing a one-line bar on stderr."""
+def progress_reporter(label: str, stream=None, step: float = 0.1):
+    """A ``progress(done, total)`` callback for long runs, on stderr.
+
+    On a terminal: a one-line bar redrawn in place. Otherwise (a log file, a pipe, CI): one line
+    each time another ``step`` (10 %) of the work is done, with the elapsed time and the rate.
+    """
     stream = stream or sys.stderr
     start = time.perf_counter()
+    try:
+        tty = stream.isatty()
+    except (AttributeError, ValueError):
+        tty = False
+    shown = [0]
 
     def update(done: int, total: int) -> None:
         frac = done / total if total else 1.0
-        width = 30
-        filled = int(frac * width)
-        rate = done / max(time.perf_counter() - start, 1e-9)
-        stream.write(f"\r{label} [{'#' * filled}{'.' * (width - filled)}] {frac:6.1%} {rate:,.0f}/s")
-        if done >= total:
-            stream.write("\n")
+        elapsed = time.perf_counter() - start
+        rate = done / max(elapsed, 1e-9)
+        if tty:
+            width = 30
+            filled = int(frac * width)
+            stream.write(f"\r{label} [{'#' * filled}{'.' * (width - filled)}] {frac:6.1%} {rate:,.0f}/s")
+            if done >= total:
+                stream.write("\n")
+        else:
+            tick = int(frac / step + 1e-9)
+            if tick <= shown[0]:
+                return
+            shown[0] = tick
+            stream.write(f"{label}: {frac:.0%} ({done:,} of {total:,}, {elapsed:.1f} s, {rate:,.0f}/s)\n")
         stream.flush()
 
     return update
+
+
+progress_bar = progress_reporter  # the former name
+
+
+# -- output paths ----------------------------------------------------------------------------------
+
+
+def _why(exc: OSError) -> str:
+    where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+    return f"{exc.strerror or exc}{where}"
+
+
+@contextlib.contextmanager
+def writing_to(option: str, path) -> Iterable[None]:
+    """Turn any ``OSError`` raised inside into ``CLIError("<option> <path>: cannot write: ...")``."""
+    try:
+        yield
+    except OSError as exc:
+        raise CLIError(f"{option} {path}: cannot write: {_why(exc)}") from None
+
+
+def prepare_out_dir(path, force: bool, own_names: Iterable[str], option: str = "--out", create: bool = True) -> Path:
+    """The report folder ``path``, created if need be, for writing the files ``own_names`` into.
+
+    The one rule for every command that writes a folder: a folder that already holds any of
+    ``own_names`` (armtol's output) is refused unless ``force`` — the message names ``--force`` —
+    and even then only those names are overwritten; nothing else in the folder is read, moved or
+    deleted. An own name that is a symbolic link or a folder is refused (armtol never writes
+    through a link). Problems with the path (a regular file, a read-only or virtual file system …)
+    raise :class:`CLIError` naming ``option``. ``create=False`` only checks (call it before long
+    work, then again with ``create=True`` to write).
+    """
+    out = Path(path)
+    own = list(own_names)
+    if out.exists() and not out.is_dir():
+        raise CLIError(f"{option} {out}: exists and is not a folder")
+    if out.is_dir():
+        links = [n for n in own if (out / n).is_symlink()]
+        if links:
+            raise CLIError(f"{option} {out}: {links[0]} is a symbolic link; armtol does not write through links")
+        present = [n for n in own if (out / n).exists()]
+        if present and not force:
+            shown = ", ".join(present[:4]) + (f" and {len(present) - 4} more" if len(present) > 4 else "")
+            raise CLIError(f"{option} {out}: already holds armtol output ({shown}); pass --force to overwrite "
+                           "those files (nothing else in the folder is touched), or choose another --out")
+        dirs = [n for n in present if (out / n).is_dir()]
+        if dirs:
+            raise CLIError(f"{option} {out}: {dirs[0]} is a folder, not a file armtol wrote")
+    if not create:
+        return out
+    with writing_to(option, out):
+        out.mkdir(parents=True, exist_ok=True)
+        for n in own:
+            (out / n).parent.mkdir(parents=True, exist_ok=True)
+        if not os.access(out, os.W_OK):
+            raise PermissionError(13, "Permission denied", str(out))
+    return out
+
+
+def prepare_out_file(path, force: bool, option: str) -> Path:
+    """A single output file (e.g. ``--simulate-to``): refused if it exists, unless ``force``."""
+    out = Path(path)
+    if out.is_symlink() or (out.exists() and not out.is_file()):
+        raise CLIError(f"{option} {out}: not a regular file")
+    if out.exists() and not force:
+        raise CLIError(f"{option} {out}: exists; pass --force to overwrite it, or choose another name")
+    with writing_to(option, out):
+        out.parent.mkdir(parents=True, exist_ok=True)
+    return out

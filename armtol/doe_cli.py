@@ -6,28 +6,36 @@ STUDIES = ("seed-link1", "seed-arm", "seed-table5", "whole-arm", "custom")
 
 
 def add_parser(sub) -> None:
-    from .common import add_robot_args
+    from .common import add_force_arg, add_robot_args
 
     p = sub.add_parser(
         "doe",
         help="design of experiments on DH tolerances, with a report folder",
         description="Studies: seed-link1 (the seed's 2^3 on link 1, response e_g^2 at frame 1), seed-arm (the "
         "same deviations on every link, at the tool), seed-table5 (the seed's Table 5 responses as printed), "
-        "whole-arm (2^4 on the tolerances of all links at the tool), custom (--factor ...).",
+        "whole-arm (2^4 on the tolerances of all links at the tool), custom (--factor ...). "
+        "An existing report folder with armtol's files in it is refused unless --force.",
     )
-    p.add_argument("study", choices=STUDIES)
+    p.add_argument("study", choices=STUDIES, help="which study to run (see above)")
     p.add_argument("--out", default=None, help="report folder (default reports/<study>)")
-    p.add_argument("--model", choices=("linear", "interactions", "full"), default="interactions")
+    add_force_arg(p)
+    p.add_argument("--model", choices=("linear", "interactions", "full"), default="interactions",
+                   help="terms fitted: main effects, + two-factor interactions (default), or all interactions")
     add_robot_args(p)
     p.add_argument("--factor", action="append", default=[], metavar="NAME:KIND:LOW:HIGH[:LINKS]",
                    help="custom factor, e.g. a:a:0.063:0.127 or t1:theta:0.005:0.01:1,2 (mm / degrees; "
                    "links 1-based, default all)")
-    p.add_argument("--response", choices=("e_g", "e_g2"), default="e_g")
-    p.add_argument("--frame", type=int, default=None, help="link frame number instead of the tool")
-    p.add_argument("--aggregate", choices=("max", "mean"), default="max")
-    p.add_argument("--mode", choices=("accuracy", "repeatability"), default="accuracy")
-    p.add_argument("--levels", choices=("tolerance", "deviation"), default="tolerance")
-    p.add_argument("--center-points", type=int, default=0)
+    p.add_argument("--response", choices=("e_g", "e_g2"), default="e_g",
+                   help="custom study's response: e_g (mm, default) or e_g squared (mm²)")
+    p.add_argument("--frame", type=int, default=None, help="link frame number instead of the tool (1..n)")
+    p.add_argument("--aggregate", choices=("max", "mean"), default="max",
+                   help="over several poses: eq. (11) on the per-axis maxima (default) or the mean e_g")
+    p.add_argument("--mode", choices=("accuracy", "repeatability"), default="accuracy",
+                   help="accuracy: all tolerances (default); repeatability: joint variables only (seed 3.3)")
+    p.add_argument("--levels", choices=("tolerance", "deviation"), default="tolerance",
+                   help="factor levels read as ± tolerance bounds (first-order e_g, default) or signed deviations "
+                   "(exact error)")
+    p.add_argument("--center-points", type=int, default=0, help="centre runs added to the design (default 0)")
     p.add_argument("--design", default="full",
                    help="full (2^k), pb (Plackett-Burman) or a fractional generator such as 'a b c abc'")
     p.set_defaults(func=run)
@@ -64,11 +72,13 @@ def _design(spec: str, k: int):
 def run(args) -> int:
     import doe
     from doe import experiments as E
-    from doe.report import conclusion, write_report
+    from doe.report import conclusion, report_names, write_report
 
-    from .common import joint_values, robot_from_args
+    from .common import check_count, joint_values, prepare_out_dir, robot_from_args, writing_to
 
-    out = args.out or f"reports/{args.study}"
+    out_path = args.out or f"reports/{args.study}"
+    prepare_out_dir(out_path, args.force, report_names(), create=False)  # refuse before the work, not after
+    check_count("--center-points", args.center_points, 0, 1000)
     notes = ""
     if args.study == "seed-table5":
         D = doe.full_factorial(3)
@@ -90,6 +100,8 @@ def run(args) -> int:
             experiment = E.whole_arm_tolerance_study(robot, q, mode=args.mode)
             title = "Tolerances of the whole arm (first-order e_g at the tool)"
         else:
+            if args.frame is not None:
+                check_count("--frame", args.frame, 1, robot.n)
             if not args.factor:
                 raise ValueError("custom study: give at least one --factor NAME:KIND:LOW:HIGH[:LINKS]")
             factors = [parse_factor(f) for f in args.factor]
@@ -101,7 +113,9 @@ def run(args) -> int:
             )
             title = "Custom tolerance study"
         fit = experiment.fit(args.model)
-    path = write_report(fit, out, experiment, title=title, notes=notes)
+    out = prepare_out_dir(out_path, args.force, report_names())
+    with writing_to("--out", out):
+        path = write_report(fit, out, experiment, title=title, notes=notes)
     print(fit.summary())
     print()
     print(conclusion(fit, experiment))

@@ -193,6 +193,10 @@ def predicted_vs_observed(fit: FactorialFit):
     return fig
 
 
+FIGURE_NAMES = ("main_effects", "pareto", "half_normal", "predicted_vs_observed", "interactions", "response_surfaces")
+"""The figures :func:`save_all` writes (the last two only for two factors or more)."""
+
+
 def save_all(fit: FactorialFit, folder: str | Path, experiment=None, fmt: str = "png") -> list[Path]:
     """Write every figure to ``folder`` as ``fmt`` (png or svg); returns the paths."""
     plt = _mpl()
@@ -207,6 +211,7 @@ def save_all(fit: FactorialFit, folder: str | Path, experiment=None, fmt: str = 
     if len(fit.names) >= 2:
         figures["interactions"] = interactions(fit, experiment)
         figures["response_surfaces"] = response_surfaces(fit, experiment)
+    assert set(figures) <= set(FIGURE_NAMES)
     paths = []
     for name, fig in figures.items():
         path = folder / f"{name}.{fmt}"

@@ -37,6 +37,17 @@ def conclusion(fit: FactorialFit, experiment=None) -> str:
     return " ".join(lines)
 
 
+REPORT_FILES = ("report.md", "design.csv", "fit.txt", "anova.txt")
+"""The files :func:`write_report` writes at the top of its folder (figures: ``plots.FIGURE_NAMES``)."""
+
+
+def report_names(fmt: str = "png") -> list[str]:
+    """Every path, relative to the folder, that :func:`write_report` may write."""
+    from .plots import FIGURE_NAMES
+
+    return list(REPORT_FILES) + [f"figures/{n}.{fmt}" for n in FIGURE_NAMES]
+
+
 def write_report(fit: FactorialFit, folder: str | Path, experiment=None, title: str = "Factorial study",
                  notes: str = "") -> Path:
     """Write ``design.csv``, ``fit.txt``, ``anova.txt``, ``figures/*.png`` and ``report.md``; returns the report path."""
