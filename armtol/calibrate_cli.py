@@ -140,9 +140,12 @@ def run(args) -> int:
     ident = C.identifiability(robot, train.q, train.full_pose, position_noise=pn, orientation_noise=on, frames=frames)
     rows = 6 if train.full_pose else 3
     if train.q.shape[0] * rows <= ident.rank:
-        need = ident.rank // rows + 1
-        raise CLIError(f"{source}: {train.q.shape[0]} poses give {train.q.shape[0] * rows} equations for "
-                       f"{ident.rank} identifiable parameters; give at least {need} poses")
+        # how many parameters poses of this robot identify in general (a few poses see fewer)
+        generic = C.identifiability(robot, C.random_poses(robot, 200, 0), train.full_pose, position_noise=pn,
+                                    orientation_noise=on, frames=frames).rank
+        raise CLIError(f"{source}: {train.q.shape[0]} poses give {train.q.shape[0] * rows} equations, not more than "
+                       f"the parameters to identify (up to {generic} for {robot.name}); give at least "
+                       f"{generic // rows + 1} poses")
     try:
         res = kin.calibrate(robot, train.q, train.measured, position_noise=pn, orientation_noise=on, frames=frames)
     except ValueError as exc:
@@ -166,21 +169,25 @@ def run(args) -> int:
     if true_delta is not None:
         # compensation on the true (simulated) robot, at the held-out targets
         goal = kin.fkine(robot, hold.q)[:, :3, 3]
-        q_cmd = kin.compensate(robot, res, hold.q, position_only=True)
-        comp = kin.fkine(robot, q_cmd, true_delta)[:, :3, 3] - goal
+        q_cmd = kin.compensate(robot, res, hold.q, position_only=True, unreached="keep")
+        comp_missed = C.compensation_unreached(robot, res, hold.q, q_cmd, position_only=True)
+        comp = (kin.fkine(robot, q_cmd, true_delta)[:, :3, 3] - goal)[~comp_missed]
 
         def measure(q):
             return kin.fkine(robot, q, true_delta)[:, :3, 3] + rng.normal(0, pn, (q.shape[0], 3))
 
         mirror = kin.mirror_compensate(robot, hold.q, measure, iterations=3)
         summary["compensated_model_true_robot"] = _stats(comp)
+        summary["compensation_unreached"] = int(comp_missed.sum())  # left out of the figures above
         # the same comparison along a joint-space path through four of the held-out targets
         from kin.trajectory import joint_path
 
         path = joint_path(hold.q[:4], samples_per_segment=20)
         p_goal = kin.fkine(robot, path.q)[:, :3, 3]
         p_raw = kin.fkine(robot, path.q, true_delta)[:, :3, 3] - p_goal
-        p_model = kin.fkine(robot, kin.compensate(robot, res, path.q, position_only=True), true_delta)[:, :3, 3] - p_goal
+        q_path = kin.compensate(robot, res, path.q, position_only=True, unreached="keep")
+        path_missed = C.compensation_unreached(robot, res, path.q, q_path, position_only=True)
+        p_model = (kin.fkine(robot, q_path, true_delta)[:, :3, 3] - p_goal)[~path_missed]
         p_mirror = kin.mirror_compensate(robot, path.q, measure, iterations=3)
         ok_path = ~p_mirror.unreached
         summary["path"] = {
@@ -188,6 +195,7 @@ def run(args) -> int:
             "uncompensated": _stats(p_raw), "model_based": _stats(p_model),
             "mirror_rms_mm": float(np.sqrt(np.mean(p_mirror.errors[-1][ok_path] ** 2)) * 1e3),
             "mirror_unreached": int(p_mirror.unreached.sum()),
+            "model_based_unreached": int(path_missed.sum()),
         }
         ok = ~mirror.unreached  # targets whose re-aimed points the nominal model could not reach are left out
         summary["mirror_rms_mm_by_iteration"] = [float(np.sqrt(np.mean(e[ok] ** 2)) * 1e3) for e in mirror.errors]
@@ -205,14 +213,18 @@ def run(args) -> int:
               f"| noise rms {summary['noise_rms_mm']:.4f}")
         if "compensated_model_true_robot" in summary:
             c = summary["compensated_model_true_robot"]
-            print(f"model-based compensation on the true robot: rms {c['rms_mm']:.4f} mm, max {c['max_mm']:.4f} mm; "
+            missed = summary["compensation_unreached"]
+            print(f"model-based compensation on the true robot: rms {c['rms_mm']:.4f} mm, max {c['max_mm']:.4f} mm"
+                  + (f" ({missed} target(s) the identified robot cannot reach, left out)" if missed else "") + "; "
                   "mirror method rms by iteration [mm]: "
                   + ", ".join(f"{v:.4f}" for v in summary["mirror_rms_mm_by_iteration"])
                   + (f" ({summary['mirror_unreached']} target(s) it could not re-aim)" if summary["mirror_unreached"] else ""))
         if "path" in summary:
             pth = summary["path"]
             print(f"along a {pth['samples']}-sample path [mm rms]: uncompensated {pth['uncompensated']['rms_mm']:.4f}, "
-                  f"model-based {pth['model_based']['rms_mm']:.4f}, mirror (3 iterations) {pth['mirror_rms_mm']:.4f}")
+                  f"model-based {pth['model_based']['rms_mm']:.4f}"
+                  + (f" ({pth['model_based_unreached']} samples unreachable, left out)" if pth["model_based_unreached"] else "")
+                  + f", mirror (3 iterations) {pth['mirror_rms_mm']:.4f}")
         print(f"report: {out / 'report.md'}")
     return 0
 

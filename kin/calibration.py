@@ -28,8 +28,9 @@ import math
 from pathlib import Path
 
 import numpy as np
-from scipy import linalg, optimize
 
+from ._checks import count
+from ._checks import rng as make_rng
 from .kinematics import fkine, jacobian, param_jacobian, pose_error
 from .robot import PARAM_NAMES, DHRobot
 from .tolerances import Tolerances
@@ -53,7 +54,12 @@ class Measurements:
         return self.measured.ndim == 3
 
 
-def _check_measurements(robot: DHRobot, q, measured) -> tuple[np.ndarray, np.ndarray]:
+MAX_START_OFFSET = 0.1
+"""Identification starts from the nominal model (and its base and tool): measured positions may lie at
+most this fraction of the arm's size (Σ|a| + Σ|d| + |tool|) from it on median, or they are refused."""
+
+
+def _check_measurements(robot: DHRobot, q, measured, frames: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
     q = robot.check_q(q)
     if q.ndim != 2:
         raise ValueError(f"q: expected shape (m, {robot.n}) (one row per measured pose), got {q.shape}")
@@ -74,9 +80,14 @@ def _check_measurements(robot: DHRobot, q, measured) -> tuple[np.ndarray, np.nda
     if typical > 100 * scale:
         raise ValueError(f"measured: positions are {typical:.3g} m from the model on median, about 1000x the "
                          "robot's size: were millimetres given as metres? (measured must be in metres)")
-    if typical > 0.1 * scale:
-        raise ValueError(f"measured: positions are {typical * 1e3:.1f} mm from the model on median; that is "
-                         "not a small deviation: check the robot file, the joint values and the frame")
+    if typical > MAX_START_OFFSET * scale:
+        base = ("Estimating the base corrects the robot's base transform by a small amount, starting from the "
+                "one given; it is not a registration from scratch. " if "base" in frames else "")
+        raise ValueError(
+            f"measured: positions are {typical * 1e3:.1f} mm from the model on median, more than "
+            f"{MAX_START_OFFSET:.0%} of the arm's size ({MAX_START_OFFSET * scale * 1e3:.0f} mm): that is not a small "
+            f"deviation. {base}Give the robot the base transform of the measuring frame (the robot file's [base] "
+            "xyz/rpy, to within a few centimetres and degrees), and check the joint values and their units")
     return q, M
 
 
@@ -95,7 +106,7 @@ def simulate_measurements(
     from .propagation import sample_deviations
 
     q = robot.check_q(q)
-    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    rng = make_rng(seed)
     delta = sample_deviations(robot, tol, 1, "uniform", rng)[0] if true_delta is None else np.asarray(true_delta)
     T = fkine(robot, q, delta)
     if full_pose:
@@ -115,9 +126,16 @@ def load_measurements(path: str | Path, robot: DHRobot) -> Measurements:
     Columns (header required, any order): ``q1 .. qn`` joint values in degrees (revolute) or mm
     (prismatic); ``x_mm, y_mm, z_mm`` the measured tool position in the world frame; optionally
     ``rx_deg, ry_deg, rz_deg``, the measured tool orientation as a rotation vector in degrees
-    (world frame), which makes it full-pose data.
+    (world frame), which makes it full-pose data. :func:`save_measurements` writes such a file;
+    ``assets/measurements/puma560_tracker.csv`` is an example (a relative ``assets/...`` path is
+    also found among the installed package data, see :func:`kin.robotfile.asset_dir`).
     """
     path = Path(path)
+    if not path.exists() and not path.is_absolute() and path.parts[:1] == ("assets",):
+        from .robotfile import asset_dir
+
+        bundled = asset_dir().joinpath(*path.parts[1:])
+        path = bundled if bundled.is_file() else path
     try:
         with path.open(newline="", encoding="utf-8") as fh:
             rows = list(csv.DictReader(fh))
@@ -138,7 +156,7 @@ def load_measurements(path: str | Path, robot: DHRobot) -> Measurements:
             raise ValueError(f"{path}: row {i + 2}, column {c}: not a number: {row[c]!r}") from None
 
     raw_q = np.array([[num(r, f"q{j + 1}", i) for j in range(robot.n)] for i, r in enumerate(rows)])
-    q = np.where(robot.is_revolute, np.radians(raw_q), raw_q * 1e-3)
+    q = robot.from_display(raw_q, f"{path}: columns q1..q{robot.n}")
     P = np.array([[num(r, c, i) for c in ("x_mm", "y_mm", "z_mm")] for i, r in enumerate(rows)]) * 1e-3
     if not has_rot:
         return Measurements(q, P)
@@ -154,7 +172,8 @@ def load_measurements(path: str | Path, robot: DHRobot) -> Measurements:
 def random_poses(robot: DHRobot, m: int, seed: int | np.random.Generator | None = 0, margin: float = 0.1) -> np.ndarray:
     """``(m, n)`` joint vectors drawn uniformly inside the joint limits (±π where there are none, and at
     most ±π), leaving ``margin`` of each range free at both ends."""
-    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    m = count("m", m)
+    rng = make_rng(seed)
     lim = robot.qlim if robot.qlim is not None else np.tile([-np.pi, np.pi], (robot.n, 1))
     lo, hi = np.maximum(lim[:, 0], -np.pi), np.minimum(lim[:, 1], np.pi)
     return rng.uniform(lo + margin * (hi - lo), hi - margin * (hi - lo), (m, robot.n))
@@ -163,7 +182,7 @@ def random_poses(robot: DHRobot, m: int, seed: int | np.random.Generator | None 
 def save_measurements(path: str | Path, robot: DHRobot, data: Measurements) -> Path:
     """Write measurements in the CSV format of :func:`load_measurements`."""
     path = Path(path)
-    qd = np.where(robot.is_revolute, np.degrees(data.q), data.q * 1e3)
+    qd = robot.to_display(data.q)
     P = (data.measured[:, :3, 3] if data.full_pose else data.measured) * 1e3
     head = [f"q{i + 1}" for i in range(robot.n)] + ["x_mm", "y_mm", "z_mm"]
     if data.full_pose:
@@ -194,6 +213,13 @@ def parameter_names(robot: DHRobot, frames: tuple[str, ...] = ()) -> list[str]:
     For modified DH, ``alpha{i}`` and ``a{i}`` are row i's alpha_{i-1} and a_{i-1}.
     """
     return [f"{k}{i + 1}" for i in range(robot.n) for k in PARAM_NAMES] + [f"{f}_{c}" for f in frames for c in _TWIST]
+
+
+def parameter_unit(name: str) -> tuple[str, float]:
+    """Display unit of a parameter named by :func:`parameter_names` and its factor from SI:
+    ``("deg", 180/π)`` for alpha, theta and frame rotations, ``("mm", 1000)`` for a, d and frame shifts."""
+    angle = name.startswith(("alpha", "theta")) or name.endswith(("_rx", "_ry", "_rz"))
+    return ("deg", 180.0 / math.pi) if angle else ("mm", 1e3)
 
 
 def _check_frames(frames) -> tuple[str, ...]:
@@ -299,8 +325,14 @@ class Identifiability:
                  f"{self.condition_number:.3g}; observability O1 = {self.observability:.4g}"]
         for name, partners in self.confounded.items():
             if partners:
-                what = " + ".join(f"{c:+.3g}·{p}" for p, c in partners)
-                lines.append(f"  held fixed: {name}  (its effect = {what})")
+                u, k = parameter_unit(name)
+                terms = []
+                for p, c in partners:
+                    up, kp = parameter_unit(p)
+                    v = c * kp / k  # display units of p per display unit of the fixed parameter
+                    sign = ("-" if v < 0 else "") if not terms else (" - " if v < 0 else " + ")
+                    terms.append(f"{sign}{abs(v):.3g} {up} of {p}")
+                lines.append(f"  held fixed: {name}  (1 {u} of {name} acts like {''.join(terms)})")
             else:
                 lines.append(f"  held fixed: {name}  (no effect on these measurements)")
         return "\n".join(lines)
@@ -322,6 +354,8 @@ def identifiability(robot: DHRobot, q, full_pose: bool = False, delta=None, rtol
     alive = norms > rtol * norms.max()
     Js = np.zeros_like(J)
     Js[:, alive] = J[:, alive] / norms[alive]
+    from scipy import linalg
+
     _, R, piv = linalg.qr(Js, mode="economic", pivoting=True)
     diag = np.abs(np.diag(R))
     rank = int((diag > rtol * max(diag[0], 1e-300)).sum())
@@ -460,7 +494,7 @@ def calibrate(
     if method not in ("lm", "trf"):
         raise ValueError(f"method: expected 'lm' or 'trf', got {method!r}")
     frames = _check_frames(frames)
-    q, M = _check_measurements(robot, q, measured)
+    q, M = _check_measurements(robot, q, measured, frames)
     full = M.ndim == 3
     k = 6 if full else 3
     n_dh = 4 * robot.n
@@ -490,6 +524,8 @@ def calibrate(
     def jac(x):
         delta, framed = unpack(x)
         return -identification_jacobian(framed, q, full, delta, position_noise, orientation_noise, frames)[:, free]
+
+    from scipy import optimize
 
     r0 = fun(np.zeros(p))
     res = optimize.least_squares(fun, np.zeros(p), jac=jac, method=method, x_scale="jac", xtol=1e-15,
@@ -548,11 +584,10 @@ def select_poses(robot: DHRobot, candidates, k: int, full_pose: bool = False, ex
     D-optimal greedy selection (maximising log det JᵀJ, which maximises O1) followed by exchange
     passes that swap a chosen pose for a better candidate while that improves the criterion.
     """
+    k = count("k", k)
     C = robot.check_q(candidates)
     if C.ndim != 2 or C.shape[0] < k:
         raise ValueError(f"candidates: need at least k = {k} poses, got {C.shape}")
-    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
-        raise ValueError(f"k: expected a positive integer, got {k!r}")
     ident = identifiability(robot, C, full_pose, None, 1e-6, position_noise, orientation_noise)
     keep = ident.identifiable.ravel()
     rows = 6 if full_pose else 3
@@ -629,20 +664,44 @@ def inverse_kinematics(robot: DHRobot, T_target, q0, delta=None, position_only: 
 
 
 def compensate(robot: DHRobot, delta, q_target, position_only: bool = False, tol: float = 1e-12,
-               max_iter: int = 100) -> np.ndarray:
+               max_iter: int = 100, unreached: str = "raise") -> np.ndarray:
     """Joint commands that make the identified robot (``robot`` + ``delta``) reach the nominal targets.
 
     ``fkine(robot, q_cmd, delta=delta) ≈ fkine(robot, q_target)`` (full pose, or the tool position
-    only with ``position_only``); batched over ``q_target (..., n)``.
+    only with ``position_only``); batched over ``q_target (..., n)``. ``delta`` is an ``(n, 4)``
+    array of DH deviations or a :class:`CalibrationResult`, whose identified base and tool
+    transforms (``frames``) are then part of the identified robot too.
+
+    A target the identified robot cannot reach (at a singularity, or out of its reach) raises
+    ``ValueError`` (``unreached="raise"``), or keeps its nominal command ``q_target`` with
+    ``unreached="keep"`` (see :func:`compensation_unreached` to find them).
     """
+    if unreached not in ("raise", "keep"):
+        raise ValueError(f"unreached: expected 'raise' or 'keep', got {unreached!r}")
     q_target = robot.check_q(q_target)
     targets = fkine(robot, q_target)
-    q_cmd, err = inverse_kinematics(robot, targets, q_target, delta, position_only, tol, max_iter)
+    if isinstance(delta, CalibrationResult):
+        model, delta = delta.robot(robot), None
+    else:
+        model = robot
+    q_cmd, err = inverse_kinematics(model, targets, q_target, delta, position_only, tol, max_iter)
     bad = err > max(1e3 * tol, 1e-9)
     if np.any(bad):
-        raise ValueError(f"compensate: {int(bad.sum())} target(s) not reached (largest error {err.max():.3g}); "
-                         "they may lie at a singularity or outside the identified robot's reach")
+        if unreached == "raise":
+            raise ValueError(f"compensate: {int(bad.sum())} target(s) not reached (largest error {err.max():.3g}); "
+                             "they may lie at a singularity or outside the identified robot's reach")
+        q_cmd[bad] = q_target[bad]
     return q_cmd
+
+
+def compensation_unreached(robot: DHRobot, delta, q_target, q_cmd, position_only: bool = False,
+                           tol: float = 1e-9) -> np.ndarray:
+    """``(...)`` bool: where the commands ``q_cmd`` of :func:`compensate` miss the nominal targets of
+    ``q_target`` on the identified robot by more than ``tol`` (m; with the rotation in rad for full poses)."""
+    model, d = (delta.robot(robot), None) if isinstance(delta, CalibrationResult) else (robot, delta)
+    goal, got = fkine(robot, robot.check_q(q_target)), fkine(model, robot.check_q(q_cmd), d)
+    e = got[..., :3, 3] - goal[..., :3, 3] if position_only else pose_error(got, goal)
+    return np.linalg.norm(e, axis=-1) > tol
 
 
 @dataclasses.dataclass(frozen=True)

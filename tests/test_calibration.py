@@ -265,3 +265,112 @@ def test_calibration_with_unknown_base_and_tool(puma_tool, full_pose):
     assert "base: shift" in res.summary()
     with pytest.raises(ValueError, match="frames: expected a subset"):
         kin.calibrate(robot, data.q, data.measured, frames=("world",))
+
+
+# -- compensation with identified frames, readable confounding, the example measurement file ------
+
+
+def test_compensate_takes_a_calibration_result_with_its_frames(puma_tool):
+    robot = puma_tool
+    real = C._with_frames(robot, ("base",), np.array([2e-3, -1e-3, 1e-3, 1e-3, -5e-4, 8e-4]))
+    data = C.simulate_measurements(real, random_poses(robot, 80, 41), TOL, 1e-5, seed=42)
+    res = kin.calibrate(robot, data.q, data.measured, 1e-5, frames=("base",))
+    q_target = random_poses(robot, 20, 43) * 0.8
+    q_cmd = kin.compensate(robot, res, q_target, position_only=True)
+    goal = kin.fkine(robot, q_target)[:, :3, 3]
+    # the identified robot (table, base) reaches the targets, and so does the real one, to the noise
+    assert np.abs(kin.fkine(res.robot(robot), q_cmd)[:, :3, 3] - goal).max() < 1e-9
+    real_after = np.linalg.norm(kin.fkine(real, q_cmd, data.true_delta)[:, :3, 3] - goal, axis=1)
+    real_plain = np.linalg.norm(kin.fkine(real, kin.compensate(robot, res.delta, q_target, position_only=True),
+                                          data.true_delta)[:, :3, 3] - goal, axis=1)
+    assert real_after.max() < 1e-4 < real_plain.max()
+
+
+def test_confounding_is_reported_with_units_and_single_signs():
+    robot = kin.puma560()
+    data = C.simulate_measurements(robot, random_poses(robot, 60, 5), TOL, 1e-5, seed=6)
+    report = kin.calibrate(robot, data.q, data.measured, 1e-5).identifiability.report()
+    held = [line for line in report.splitlines() if "held fixed" in line and "acts like" in line]
+    assert held
+    for line in held:
+        assert "+ +" not in line and "+ -" not in line and "- -" not in line
+        assert " mm of " in line or " deg of " in line
+    # d2 and d3 shift the parallel axes 2-3 alike: exactly one for one
+    assert "held fixed: d2  (1 mm of d2 acts like 1 mm of d3)" in report or \
+        "held fixed: d3  (1 mm of d3 acts like 1 mm of d2)" in report
+    assert C.parameter_unit("theta3") == ("deg", pytest.approx(180 / np.pi))
+    assert C.parameter_unit("base_x") == ("mm", 1e3) and C.parameter_unit("tool_rz")[0] == "deg"
+
+
+def test_the_example_measurement_file_is_what_its_script_makes(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    shipped = root / "assets" / "measurements" / "puma560_tracker.csv"
+    subprocess.run([sys.executable, str(root / "scripts" / "make_example_data.py"), str(tmp_path)], check=True,
+                   capture_output=True)
+    robot = kin.puma560()
+    a, b = kin.load_measurements(shipped, robot), kin.load_measurements(tmp_path / shipped.name, robot)
+    np.testing.assert_allclose(a.q, b.q, rtol=1e-10)
+    np.testing.assert_allclose(a.measured, b.measured, rtol=1e-10)
+    assert kin.load_measurements("assets/measurements/puma560_tracker.csv", robot).q.shape == (60, 6)
+    # a tracker 3 mm off the robot file's base: estimating the base brings the residual to the noise
+    plain = kin.calibrate(robot, a.q, a.measured, 1e-5)
+    framed = kin.calibrate(robot, a.q, a.measured, 1e-5, frames=("base",))
+    assert np.sqrt(np.mean(framed.residual_after**2)) < 2e-5 < np.sqrt(np.mean(plain.residual_after**2))
+
+
+def test_a_far_tracker_frame_is_refused_with_a_reason(puma_tool):
+    robot = puma_tool
+    real = C._with_frames(robot, ("base",), np.array([0.5, 0, 0, 0, 0, 0]))
+    data = C.simulate_measurements(real, random_poses(robot, 40, 7), TOL, 1e-5, seed=8)
+    with pytest.raises(ValueError, match=r"50\d\.\d mm from the model on median.*not a registration from scratch"):
+        kin.calibrate(robot, data.q, data.measured, 1e-5, frames=("base",))
+
+
+def run_cli(capsys, *args):
+    from armtol.cli import main
+
+    status = main(["calibrate", *args])
+    out = capsys.readouterr()
+    return status, out.out, out.err
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--poses", "1"], "--poses: expected an integer in [2, 100,000], got 1"),
+        (["--poses", "3"], "--poses 3: 3 poses give 9 equations, not more than the parameters to identify "
+                           "(up to 16 for puma560); give at least 6 poses"),
+        (["--noise-mm", "0"], "--noise-mm: expected a finite number > 0"),
+        (["--noise-deg", "-1"], "--noise-deg"),
+        (["--seed", "-1"], "--seed: expected an integer >= 0"),
+        (["--holdout", "0"], "--holdout"),
+        (["--poses", "10", "--select-from", "5"], "--select-from: expected an integer in [10, 100,000], got 5"),
+        (["--dd-mm", "nan"], "--dd-mm: must be finite"),
+    ],
+)
+def test_calibrate_messages_name_the_option(capsys, tmp_path, args, message):
+    status, out, err = run_cli(capsys, *args, "--out", str(tmp_path / "r"))
+    assert status == 2 and message in err, err
+    assert not (tmp_path / "r").exists()
+
+
+def test_calibrate_writes_and_reads_a_measurement_file_and_never_overwrites(capsys, tmp_path):
+    csv_path, out = tmp_path / "sim.csv", tmp_path / "r"
+    status, _, err = run_cli(capsys, "--poses", "30", "--holdout", "10", "--simulate-to", str(csv_path), "--out", str(out))
+    assert status == 0, err
+    assert kin.load_measurements(csv_path, kin.puma560()).q.shape == (30, 6)
+    before = {p.name: p.read_bytes() for p in out.iterdir()} | {"csv": csv_path.read_bytes()}
+    status, _, err = run_cli(capsys, "--poses", "30", "--holdout", "10", "--out", str(out))
+    assert status == 2 and "--force" in err
+    status, _, err = run_cli(capsys, "--poses", "30", "--simulate-to", str(csv_path), "--out", str(tmp_path / "r2"))
+    assert status == 2 and f"--simulate-to {csv_path}: exists; pass --force" in err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} | {"csv": csv_path.read_bytes()} == before
+    status, stdout, err = run_cli(capsys, "--measurements", str(csv_path), "--out", str(out), "--force")
+    assert status == 0 and "held-out 10 poses" in stdout, err
+    status, _, err = run_cli(capsys, "--measurements", str(csv_path), "--simulate-to", str(tmp_path / "x.csv"),
+                             "--out", str(tmp_path / "r3"))
+    assert status == 2 and "--simulate-to" in err and not (tmp_path / "x.csv").exists()
