@@ -294,27 +294,53 @@ def test_exports(app):
     assert len(rows) == len(s.path) and float(rows[-1]["eg_mm"]) > 0
 
 
-def test_armtol_serve_prints_its_url_and_stops_on_ctrl_c(tmp_path):
+@pytest.mark.slow
+def test_armtol_serve_stops_with_status_0_on_ctrl_c_and_sigterm_under_cpu_load():
+    """Ctrl-C and SIGTERM stop `armtol serve` with status 0, quickly, 10 times in a row while other
+    processes keep every core busy; the signal is sent as soon as the URL is printed (the window in
+    which it used to escape as status 130) or after a page load. Waits on conditions only."""
+    import queue
     import signal
     import subprocess
     import sys
+    import threading
     import time
-    import urllib.request
 
-    proc = subprocess.Popen([sys.executable, "-m", "armtol", "serve", "--port", "0"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])  # keeps a core busy throughout
+    stop_times = []
     try:
-        url = None
-        t0 = time.time()
-        while time.time() - t0 < 60 and url is None:
-            line = proc.stdout.readline()
-            if line.startswith("open "):
-                url = line.split()[1]
-        assert url and "/" in url.rstrip("/").rsplit(":", 1)[1]
-        with urllib.request.urlopen(url.replace("localhost", "127.0.0.1"), timeout=10) as r:
-            assert r.status == 200
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=30) == 0
+        for rep in range(10):
+            proc = subprocess.Popen([sys.executable, "-m", "armtol", "serve", "--port", "0"], stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, text=True)
+            lines: queue.Queue = queue.Queue()
+            threading.Thread(target=lambda p=proc, out=lines: [out.put(x) for x in p.stdout] + [out.put(None)],
+                             daemon=True).start()
+            try:
+                url = None
+                deadline = time.monotonic() + 120  # start-up under load: generous
+                while url is None:
+                    line = lines.get(timeout=max(0.1, deadline - time.monotonic()))
+                    assert line is not None, f"serve exited early: {proc.wait(timeout=30)} {proc.stderr.read()}"
+                    if line.startswith("open "):
+                        url = line.split()[1]
+                assert url and "/" in url.rstrip("/").rsplit(":", 1)[1]
+                if rep % 2:
+                    with urllib.request.urlopen(url.replace("localhost", "127.0.0.1"), timeout=30) as r:
+                        assert r.status == 200
+                sig = signal.SIGINT if rep % 3 else signal.SIGTERM
+                t0 = time.monotonic()
+                proc.send_signal(sig)
+                rc = proc.wait(timeout=30)
+                stop_times.append(time.monotonic() - t0)
+                err = proc.stderr.read()
+                assert rc == 0, f"repetition {rep} ({sig.name}): status {rc}\n{err}"
+                assert "Traceback" not in err
+            finally:
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
     finally:
-        if proc.poll() is None:
-            proc.kill()
+        burner.kill()
+        burner.wait()
+    # the figure for the report (no timing threshold here; the wait above is a generous bound)
+    print(f"stop after the signal, 10 runs under load: max {max(stop_times):.2f} s, median {sorted(stop_times)[5]:.2f} s")

@@ -112,29 +112,63 @@ class ArmtolServer:
         self.server.stop()
 
 
+STOP_SECONDS = 4.0
+"""``armtol serve`` ends at most this long after Ctrl-C / SIGTERM, whatever its threads are doing."""
+
+
+STOP_SECONDS = 3.0
+"""How long ``armtol serve`` waits for the server to stop after Ctrl-C / SIGTERM."""
+
+
 def serve(args) -> int:
-    """``armtol serve``: start the viewer and block until Ctrl-C."""
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    robot = kin.load_robot(args.robot, convention=args.convention)
-    if not (0 <= args.port <= 65535):
-        raise ValueError(f"--port: expected 0..65535, got {args.port}")
-    app = ArmtolServer(robot, host=args.host, port=args.port, shared=args.shared, token=not args.no_token)
-    print(f"armtol viewer: {robot.name} ({robot.convention} DH), {'shared (teacher) mode' if args.shared else 'one state per browser tab'}")
-    print(f"open  {app.url}")
-    if app.port != args.port and args.port != 0:
-        print(f"(port {args.port} was busy; using {app.port})")
-    if not _is_loopback(args.host):
-        print(f"WARNING: bound to {args.host}: anyone who can reach this address"
-              + (" and has the URL above (it contains the access token)" if app.token else "")
-              + " can view and change the scene. The connection is not encrypted.")
-    if not app.token:
-        print("WARNING: no access token: any web page open in a browser on this machine could connect.")
-    print("Ctrl-C stops the server.")
+    """``armtol serve``: start the viewer and block until Ctrl-C or SIGTERM; then stop it, status 0.
+
+    Deterministic shutdown: the SIGINT/SIGTERM handlers are installed first, before anything is
+    started, and they only set a flag — no ``KeyboardInterrupt`` can land between two statements of
+    the start-up (where it used to escape as status 130) or inside a lock. The main thread waits on
+    the flag and stops the server, waiting at most :data:`STOP_SECONDS` for it. ``armtol serve``
+    then ends the process at once (see ``armtol.cli``), without waiting for busy threads.
+    """
+    import signal
+
+    stop = threading.Event()
+    previous: dict = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, lambda signum, frame: stop.set())
+    app = None
     try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        print("\nstopping")
+        logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+        robot = kin.load_robot(args.robot, convention=args.convention)
+        if not (0 <= args.port <= 65535):
+            raise ValueError(f"--port: expected 0..65535, got {args.port}")
+        app = ArmtolServer(robot, host=args.host, port=args.port, shared=args.shared, token=not args.no_token)
+        lines = [f"armtol viewer: {robot.name} ({robot.convention} DH), "
+                 f"{'shared (teacher) mode' if args.shared else 'one state per browser tab'}",
+                 f"open  {app.url}"]
+        if app.port != args.port and args.port != 0:
+            lines.append(f"(port {args.port} was busy; using {app.port})")
+        if not _is_loopback(args.host):
+            lines.append(f"WARNING: bound to {args.host}: anyone who can reach this address"
+                         + (" and has the URL above (it contains the access token)" if app.token else "")
+                         + " can view and change the scene. The connection is not encrypted.")
+        if not app.token:
+            lines.append("WARNING: no access token: any web page open in a browser on this machine could connect.")
+        lines.append("Ctrl-C stops the server.")
+        print("\n".join(lines), flush=True)
+        while not stop.wait(0.25):
+            pass
+        print("stopping", flush=True)
     finally:
-        app.stop()
+        if app is not None:
+            t0 = time.monotonic()
+            stopper = threading.Thread(target=app.stop, name="armtol-stop", daemon=True)
+            stopper.start()
+            stopper.join(STOP_SECONDS)
+            if stopper.is_alive():
+                log.warning("the server did not stop within %.0f s: leaving without it", STOP_SECONDS)
+            else:
+                log.info("stopped in %.2f s", time.monotonic() - t0)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return 0
