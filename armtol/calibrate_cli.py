@@ -10,6 +10,7 @@ import numpy as np
 
 import kin
 from kin import calibration as C
+from kin._checks import rng as make_rng
 
 from .common import (
     CLIError,
@@ -96,7 +97,7 @@ def run(args) -> int:
     robot = robot_from_args(args)
     pn = check_positive("--noise-mm", args.noise_mm) * 1e-3
     on = np.radians(check_positive("--noise-deg", args.noise_deg))
-    rng = np.random.default_rng(check_seed(args.seed))
+    rng = make_rng(check_seed(args.seed))
     check_count("--holdout", args.holdout, 1, MAX_POSES)
     prepare_out_dir(args.out, args.force, REPORT_FILES, create=False)  # refuse before the work, not after
     frames = tuple(f for f, on_ in (("base", args.estimate_base), ("tool", args.estimate_tool)) if on_)

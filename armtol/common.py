@@ -73,6 +73,8 @@ def add_tolerance_args(p) -> None:
 def robot_from_args(args) -> kin.DHRobot:
     robot = kin.load_robot(args.robot, convention=args.convention)
     if getattr(args, "tool_mm", None):
+        if not np.isfinite(args.tool_mm).all():
+            raise CLIError(f"--tool-mm: values must be finite, got {' '.join(f'{v:g}' for v in args.tool_mm)}")
         T = np.eye(4)
         T[:3, 3] = np.asarray(args.tool_mm) * 1e-3
         robot = robot.replace(tool=T)

@@ -133,6 +133,7 @@ def test_yaml_billion_laughs_is_refused_quickly_without_a_traceback(tmp_path):
         (["--dtheta-deg", "inf"], "--dtheta-deg: must be finite"),
         (["--dd-mm", "-0.1"], "--dd-mm: a ± bound must be >= 0"),
         (["--confidence", "0"], "--confidence"),
+        (["--tool-mm", "0", "nan", "100"], "--tool-mm: values must be finite"),
     ],
 )
 def test_analyze_messages_name_the_option(capsys, args, message):
