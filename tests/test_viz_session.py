@@ -247,7 +247,12 @@ def test_upload_of_toml_and_yaml_and_malformed_files(s):
     up(UploadEvent(Upload("bad.toml", b'name = "x"\n')))
     assert "missing" in s.seen[-1][1]
     up(UploadEvent(Upload("bin.toml", b"\xff\xfe")))
-    assert "robot file" in s.seen[-1][1]
+    assert "not a UTF-8 text file" in s.seen[-1][1]
+    bomb = b'format: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]\n' + b"".join(
+        f'l{i}: &{chr(98 + i)} [*{chr(97 + i)},*{chr(97 + i)},*{chr(97 + i)},*{chr(97 + i)},*{chr(97 + i)}]\n'.encode()
+        for i in range(9))
+    up(UploadEvent(Upload("bomb.yaml", bomb)))  # a "billion laughs": refused at once, nothing expanded
+    assert "bomb.yaml" in s.seen[-1][1] and len(s.seen[-1][1]) < 400
     up(UploadEvent(Upload("big.toml", b"#" * (limits.UPLOAD_BYTES + 1))))
     assert "at most" in s.seen[-1][1]
     assert s.state.robot.name == "puma560"

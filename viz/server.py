@@ -123,10 +123,6 @@ class ArmtolServer:
         self.pool.shutdown()
 
 
-STOP_SECONDS = 4.0
-"""``armtol serve`` ends at most this long after Ctrl-C / SIGTERM, whatever its threads are doing."""
-
-
 STOP_SECONDS = 3.0
 """How long ``armtol serve`` waits for the server to stop after Ctrl-C / SIGTERM."""
 

@@ -120,7 +120,7 @@ class ArmPanel(Panel):
         if len(f.content) > limits.UPLOAD_BYTES:
             raise limits.FieldError(f"{f.name}: {len(f.content):,} bytes; a robot file may have at most "
                                     f"{limits.UPLOAD_BYTES:,}")
-        robot = _robot_from_upload(f.name, f.content)
+        robot = kin.robotfile.robot_from_bytes(f.content, f.name)  # TOML or YAML, as the CLI reads them
         label = f"{robot_label(robot)} from {f.name}"[:80]
         self.uploaded[label] = robot
         self.session.set_robot(robot)
@@ -137,30 +137,3 @@ class ArmPanel(Panel):
         if label is not None:
             self.session.set_widget(self.robot_dropdown, label)
 
-
-def _robot_from_upload(name: str, content: bytes) -> kin.DHRobot:
-    """A robot from an uploaded TOML or YAML file (the same formats the CLI reads)."""
-    loader = getattr(kin.robotfile, "robot_from_bytes", None)
-    if loader is not None:
-        return loader(content, name)
-    import tomllib
-
-    try:
-        text = content.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ValueError(f"{name}: not a text robot file (TOML or YAML)") from exc
-    if name.lower().endswith((".yaml", ".yml")):
-        import yaml
-
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise ValueError(f"{name}: not a YAML robot file ({str(exc)[:120]})") from exc
-        if not isinstance(data, dict):
-            raise ValueError(f"{name}: not a YAML robot file (expected a mapping at the top)")
-    else:
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"{name}: not a TOML robot file ({exc})") from exc
-    return kin.robot_from_dict(data, origin=name)
