@@ -120,6 +120,10 @@ def simulate_measurements(
     return Measurements(q, T[..., :3, 3] + rng.normal(0.0, position_noise, T.shape[:-2] + (3,)), delta)
 
 
+MAX_MEASUREMENT_BYTES = 64 << 20
+"""The largest measurement CSV read (64 MiB, some 500 000 rows)."""
+
+
 def load_measurements(path: str | Path, robot: DHRobot) -> Measurements:
     """Read a measurement CSV.
 
@@ -136,11 +140,15 @@ def load_measurements(path: str | Path, robot: DHRobot) -> Measurements:
 
         bundled = asset_dir().joinpath(*path.parts[1:])
         path = bundled if bundled.is_file() else path
+    if not path.is_file():
+        raise ValueError(f"{path}: not a readable measurement file")
+    if path.stat().st_size > MAX_MEASUREMENT_BYTES:
+        raise ValueError(f"{path}: {path.stat().st_size:,} bytes; a measurement file has at most {MAX_MEASUREMENT_BYTES:,}")
     try:
         with path.open(newline="", encoding="utf-8") as fh:
             rows = list(csv.DictReader(fh))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: cannot read measurements ({exc})") from exc
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise ValueError(f"{path}: cannot read measurements ({exc})") from None
     if not rows:
         raise ValueError(f"{path}: no measurement rows")
     need = [f"q{i + 1}" for i in range(robot.n)] + ["x_mm", "y_mm", "z_mm"]

@@ -374,3 +374,22 @@ def test_calibrate_writes_and_reads_a_measurement_file_and_never_overwrites(caps
     status, _, err = run_cli(capsys, "--measurements", str(csv_path), "--simulate-to", str(tmp_path / "x.csv"),
                              "--out", str(tmp_path / "r3"))
     assert status == 2 and "--simulate-to" in err and not (tmp_path / "x.csv").exists()
+
+
+@pytest.mark.parametrize("source", ["/dev/zero", "missing.csv", "nul.csv", "quote.csv"])
+def test_unreadable_measurement_files_are_one_line_errors(capsys, tmp_path, source):
+    if source == "nul.csv":
+        (tmp_path / source).write_bytes(b"q1,q2\x00\n1,2\n")
+    if source == "quote.csv":
+        (tmp_path / source).write_text('q1,q2,q3,q4,q5,q6,x_mm,y_mm,z_mm\n"1,2\n')
+    path = source if source.startswith("/") else str(tmp_path / source)
+    status, _, err = run_cli(capsys, "--measurements", path, "--out", str(tmp_path / "r"))
+    assert status == 2 and err.startswith("armtol calibrate: error: ") and err.count("\n") == 1, err
+    assert not (tmp_path / "r").exists()
+
+
+def test_calibrate_out_onto_a_file_is_refused_before_the_work(capsys, tmp_path):
+    target = tmp_path / "report"
+    target.write_text("keep me")
+    status, _, err = run_cli(capsys, "--out", str(target))
+    assert status == 2 and f"--out {target}: exists and is not a folder" in err and target.read_text() == "keep me"
