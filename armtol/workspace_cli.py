@@ -82,7 +82,7 @@ class cluster_client:
             self.client = Client(self.cluster)
         else:
             try:
-                self.client = Client(self.url, timeout=10)
+                self.client = Client(self.url, timeout=5)
             except (OSError, TimeoutError, ValueError) as exc:
                 raise ValueError(f"--scheduler {self.url}: cannot connect to a Dask scheduler there ({exc})") from None
         return self.client
