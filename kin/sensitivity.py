@@ -175,8 +175,8 @@ def _group_masks(problem: dict) -> np.ndarray:
 
 def _saltelli_sample(problem: dict, n: int, second_order: bool, seed: int) -> np.ndarray:
     """``SALib.sample.sobol.sample(problem, n, calc_second_order=second_order, seed=seed)``, vectorised."""
-    from scipy.stats import qmc
     from SALib.util import scale_samples
+    from scipy.stats import qmc
 
     D = problem["num_vars"]
     masks = _group_masks(problem)
@@ -204,8 +204,8 @@ def _sobol_indices(Dg: int, Y: np.ndarray, num_resamples: int, conf_level: float
     variance of each bootstrap resample computed once instead of once per parameter, with SALib's
     normalisation of Y and its resample indices (``default_rng(seed).integers``).
     """
-    from scipy.stats import norm
     from SALib.analyze.sobol import separate_output_values
+    from scipy.stats import norm
 
     step = 2 * Dg + 2 if second_order else Dg + 2
     N = Y.size // step
@@ -308,7 +308,7 @@ class SobolResult:
     def table(self, top: int | None = None) -> str:
         """Ranked text table of S1 and ST (means over the poses when there are several)."""
         order = np.argsort(-self.ST_mean, kind="stable")[: top or None]
-        where = "mean over {} poses".format(self.S1.shape[0]) if self.per_pose else "one pose"
+        where = f"mean over {self.S1.shape[0]} poses" if self.per_pose else "one pose"
         lines = [f"Sobol indices of {self.output} ({where}; n = {self.n}, {self.model_runs:,} model runs)",
                  f"{'parameter':<12} {'S1':>8} {'±':>7} {'ST':>8} {'±':>7}"]
         S1, ST, c1, cT = self.S1_mean, self.ST_mean, self.S1_conf_mean, self.ST_conf_mean
