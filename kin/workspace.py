@@ -134,23 +134,24 @@ class _Draws:
         self.sd = parameter_std(B, distribution, k_sigma)[self.mask]
         self.distribution = distribution
 
-    def draw(self, rng: np.random.Generator, k: int) -> np.ndarray:
+    def fill(self, rng: np.random.Generator, out: np.ndarray) -> None:
+        """Draw ``out.shape[0]`` deviations into ``out (k, n * 4)`` (C-contiguous), in place."""
         m = self.idx.size
-        if m == 0:
-            return np.zeros((k, self.n, 4))
+        if m == self.n * 4:  # every parameter uncertain: draw straight into the output
+            x = out
+        else:
+            out[...] = 0.0
+            x = np.empty((out.shape[0], m))
         if self.distribution == "uniform":
-            x = rng.random((k, m))
+            rng.random(out=x)
             x *= 2.0
             x -= 1.0
             x *= self.lim
         else:
-            x = rng.standard_normal((k, m))
+            rng.standard_normal(out=x)
             x *= self.sd
-        if m == self.n * 4:
-            return x.reshape(k, self.n, 4)
-        out = np.zeros((k, self.n * 4))
-        out[:, self.idx] = x
-        return out.reshape(k, self.n, 4)
+        if x is not out:
+            out[:, self.idx] = x
 
 
 def _mode_tolerances(robot: DHRobot, tol: Tolerances, mode: str) -> Tolerances:
@@ -189,24 +190,30 @@ def _monte_carlo_chunk(robot, q, p0, start, tol, n_samples, distribution, k_sigm
     gives the same numbers.
     """
     N = q.shape[0]
+    n = robot.n
     draws = _Draws(robot, tol, distribution, k_sigma)
     rms = np.empty(N)
     mx = np.empty(N)
     per = max(1, MC_BATCH // n_samples)
+    base, tool = np.ascontiguousarray(robot.base), np.ascontiguousarray(robot.tool)
+    scratch = np.empty((n_samples, n * 4))
     rng, block = None, -1
     i = 0
     while i < N:
         j = min(N, i + per)
-        D = np.empty((j - i, n_samples, robot.n, 4))
+        D = np.empty((j - i, n_samples, n * 4))
         for g in range(i, j):
             b = (start + g) // SEED_BLOCK
             if b != block:
                 rng, block = block_rng(seed, b), b
                 for _ in range(b * SEED_BLOCK, start + g):  # a chunk starting inside a block
-                    draws.draw(rng, n_samples)
-            D[g - i] = draws.draw(rng, n_samples)
-        T = fkine(robot, q[i:j, None, :], D)
-        e = T[..., :3, 3] - p0[i:j, None, :]
+                    draws.fill(rng, scratch)
+            draws.fill(rng, D[g - i])
+        # the kernel directly: the deviations are finite by construction, q repeats per sample
+        qf = np.repeat(q[i:j], n_samples, axis=0)
+        T = _kernels.chain(robot.params, D.reshape(-1, n, 4), qf, robot.is_revolute, robot.modified, base, tool,
+                           qf.shape[0], False)
+        e = T[:, :3, 3].reshape(j - i, n_samples, 3) - p0[i:j, None, :]
         sq = np.einsum("pki,pki->pk", e, e)
         rms[i:j] = np.sqrt(sq.mean(axis=1))
         mx[i:j] = np.sqrt(sq.max(axis=1))
