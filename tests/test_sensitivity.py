@@ -202,3 +202,12 @@ def test_cli_sensitivity(tmp_path):
 def test_cli_sensitivity_bad_inputs(tmp_path, args, message):
     proc = armtol("sensitivity", *args, "--out", str(tmp_path / "x"), check=False)
     assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_sensitivity_page_is_current():
+    from pathlib import Path
+
+    from doe.sensitivity_comparison import tables
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "sensitivity.md").read_text(encoding="utf-8")
+    assert tables() in page
