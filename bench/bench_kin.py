@@ -3,8 +3,8 @@
 Run:  .venv/bin/python -m bench.bench_kin            (add --quick for a short run)
 
 Prints poses/s for each, measured in the same run, and the ratios the project targets:
-fkine on 10^6 PUMA poses >= 100x roboticstoolbox and >= 0.5x the compiled loop; param_jacobian
->= 200 000 poses/s; Monte Carlo with 10^6 perturbed poses <= 2 s; 10^7 Monte Carlo samples within
+fkine on 10^6 PUMA poses >= 100x roboticstoolbox and >= 0.6x the compiled loop; param_jacobian
+>= 200 000 poses/s; Monte Carlo >= 2 M perturbed poses/s (10^6 in <= 0.5 s); 10^7 Monte Carlo samples within
 2 GB peak memory (measured in a child process); a calibration from 100 poses < 1 s.
 """
 
@@ -178,9 +178,9 @@ def main(argv=None) -> int:
     r_rtb = rows["armtol kin.fkine"] / rows["rtb DHRobot.fkine"]
     r_ref = rows["armtol kin.fkine"] / rows["numba unrolled reference"]
     print(f"fkine / roboticstoolbox       {r_rtb:10.1f} x   (target >= 100)")
-    print(f"fkine / compiled reference    {r_ref:10.2f} x   (target >= 0.5)")
+    print(f"fkine / compiled reference    {r_ref:10.2f} x   (target >= 0.6)")
     print(f"param_jacobian                {rows['armtol kin.param_jacobian']:10,.0f} poses/s (target >= 200,000)")
-    print(f"monte_carlo {n_mc:,} samples  {t_mc:10.3f} s   (target <= 2 s for 10^6)")
+    print(f"monte_carlo {n_mc:,} samples  {t_mc:10.3f} s   {n_mc / t_mc / 1e6:.2f} M perturbed poses/s (target >= 2 M/s)")
     print(f"monte_carlo {n_mem:,} samples {mem['seconds']:9.2f} s, peak {mem['peak_mb']:.0f} MB (target <= 2048 MB for 10^7)")
     print(f"calibrate, 100 positions      {t_cal:10.3f} s   (target < 1 s)")
     print(f"max |fkine - reference| over 1000 poses: {err:.1e}")
