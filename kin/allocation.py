@@ -29,9 +29,9 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from .kinematics import param_jacobian
+from .propagation import chi2_quantile
 from .robot import PARAM_NAMES, DHRobot
 from .tolerances import Tolerances
 
@@ -574,7 +574,7 @@ class _Problem:
         # first order cannot see them: not tightened (set per spec in solve; a large value would act at second order)
         self.noeff_value = np.clip(ref, lo, hi)
         self._cvx = None
-        self.chi2 = float(stats.chi2.ppf(self.confidence, 3)) if method == "statistical" else 1.0
+        self.chi2 = chi2_quantile(self.confidence, 3) if method == "statistical" else 1.0
 
     # -- errors of a full tolerance array ----------------------------------------------------------
     def errors(self, B: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
@@ -961,7 +961,7 @@ def verify_allocation(alloc: Allocation, n_samples: int = 20_000, seed=0, max_po
         e = mc.errors[..., :3]
         Cinv = np.linalg.inv(cov[poses, :3, :3])
         d2 = np.einsum("spi,pij,spj->sp", e, Cinv, e)
-        ell_cover = (d2 <= stats.chi2.ppf(alloc.confidence, 3)).mean(axis=0)
+        ell_cover = (d2 <= chi2_quantile(alloc.confidence, 3)).mean(axis=0)
         quant = np.quantile(mc.position_norm, alloc.confidence, axis=0)
     se = math.sqrt(alloc.confidence * (1 - alloc.confidence) / n_samples) if poses.size else 0.0
     return Verification(ratio, poses, rad[poses], nanv, nanv, cover, ell_cover, quant, n_samples if poses.size else 0,

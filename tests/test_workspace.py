@@ -201,7 +201,7 @@ def test_bad_poses(puma_q):
 def test_cli_workspace_report_folder(tmp_path):
     out = tmp_path / "rep"
     proc = armtol("workspace", "--samples", "2000", "--mc", "20", *TOL_ARGS, "--csv", "--out", str(out))
-    assert "workspace poses" in proc.stderr and "100.0%" in proc.stderr
+    assert "workspace poses" in proc.stderr and "100%" in proc.stderr
     for name in ("map.npz", "summary.json", "report.md", "map.csv", "figures/views.png", "figures/section.png",
                  "figures/histogram.png", "figures/reach.png"):
         assert (out / name).exists(), name
@@ -223,7 +223,7 @@ def test_cli_workspace_on_local_workers_matches_in_process(tmp_path):
     args = ["workspace", "--samples", "256", "--mc", "16", *TOL_ARGS, "--chunk", "64"]
     armtol(*args, "--out", str(tmp_path / "a"))
     proc = armtol(*args, "--workers", "2", "--out", str(tmp_path / "b"))
-    assert "100.0%" in proc.stderr
+    assert "100%" in proc.stderr
     a, b = W.AccuracyMap.load(tmp_path / "a" / "map.npz"), W.AccuracyMap.load(tmp_path / "b" / "map.npz")
     np.testing.assert_array_equal(a.mc_rms, b.mc_rms)
     assert "local Dask cluster of 2" in (tmp_path / "b" / "report.md").read_text()
