@@ -10,6 +10,7 @@ Monte Carlo and a 9 501-pose path analysis. Meanwhile each of ``--clients`` othe
 own Δa and q1 in rounds and waits until its readout shows the e_g that :mod:`kin` computes offline
 for its state: the time from sending to that readout is its latency.
 
+The clients run in a child process (as browsers would), the server in this one.
 Printed: the others' latency (median, p95, max), the flooder's send rate, the server process' peak
 RSS and the handler errors. Target (issue 9): p95 under 200 ms, RSS under 1.5 GB, no errors.
 """
@@ -34,11 +35,11 @@ def _readout_eg(text: str | None) -> float | None:
     return float(m.group(1)) if m else None
 
 
-async def _flooder(app, seconds: float, rate: float, connected: asyncio.Event, ready: asyncio.Event,
+async def _flooder(url, seconds: float, rate: float, connected: asyncio.Event, ready: asyncio.Event,
                    stop: asyncio.Event, out: dict) -> None:
     from tests.viser_client import ViserTestClient
 
-    async with ViserTestClient(app.url) as c:
+    async with ViserTestClient(url) as c:
         await c.wait_for(lambda: MC_LABEL in c.labels and "add current pose as waypoint" in c.labels, timeout=120)
         await connected.wait()  # every other client has its page before the flood starts
         for i in range(20):  # the largest path: 20 waypoints at distinct poses
@@ -65,12 +66,12 @@ async def _flooder(app, seconds: float, rate: float, connected: asyncio.Event, r
         reader.cancel()
 
 
-async def _worker_client(app, i: int, arrived: asyncio.Queue, ready: asyncio.Event, stop: asyncio.Event, lat: list,
+async def _worker_client(url, i: int, arrived: asyncio.Queue, ready: asyncio.Event, stop: asyncio.Event, lat: list,
                          mismatches: list) -> None:
     from tests.viser_client import ViserTestClient
 
     robot = kin.puma560()
-    async with ViserTestClient(app.url) as c:
+    async with ViserTestClient(url) as c:
         await c.wait_for(lambda: "Δa [mm]" in c.labels and c.markdown_containing("e_g [mm]"), timeout=240)
         await arrived.put(i)
         await ready.wait()
@@ -94,8 +95,8 @@ async def _worker_client(app, i: int, arrived: asyncio.Queue, ready: asyncio.Eve
             await c.pump(0.05)
 
 
-def run_flood(app, clients: int = 19, seconds: float = 10.0, rate: float = 200.0) -> dict:
-    """Run the flood against a running :class:`viz.server.ArmtolServer`; return the figures."""
+def drive_clients(url: str, clients: int = 19, seconds: float = 10.0, rate: float = 200.0) -> dict:
+    """Run the flooder and the ``clients`` others against the viewer at ``url``; their raw figures."""
 
     async def main():
         connected, ready, stop = asyncio.Event(), asyncio.Event(), asyncio.Event()
@@ -103,19 +104,38 @@ def run_flood(app, clients: int = 19, seconds: float = 10.0, rate: float = 200.0
         flood: dict = {}
         lat: list[float] = []
         mismatches: list = []
-        workers = [asyncio.create_task(_worker_client(app, i, arrived, ready, stop, lat, mismatches))
+        workers = [asyncio.create_task(_worker_client(url, i, arrived, ready, stop, lat, mismatches))
                    for i in range(clients)]
         for _ in range(clients):
             await asyncio.wait_for(arrived.get(), 300)
         connected.set()
-        ftask = asyncio.create_task(_flooder(app, seconds, rate, connected, ready, stop, flood))
+        ftask = asyncio.create_task(_flooder(url, seconds, rate, connected, ready, stop, flood))
         await asyncio.wait_for(ready.wait(), 300)
         await asyncio.sleep(seconds)  # the others work while the flood runs
         stop.set()  # no new rounds; rounds in flight finish (their latency counts)
         await asyncio.wait_for(asyncio.gather(ftask, *workers), 600)
-        return flood, lat, mismatches
+        return {"flood": flood, "lat": lat, "mismatches": mismatches}
 
-    flood, lat, mismatches = asyncio.run(main())
+    return asyncio.run(main())
+
+
+def run_flood(app, clients: int = 19, seconds: float = 10.0, rate: float = 200.0) -> dict:
+    """Run the flood against a running :class:`viz.server.ArmtolServer`; return the figures.
+
+    The clients run in a child process, as browsers would: their websocket decoding does not share
+    the server's interpreter. The peak RSS is the server process' own.
+    """
+    import json
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "bench.bench_flood", "--clients-only", app.url, "--clients", str(clients),
+           "--seconds", str(seconds), "--rate", str(rate)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds + 900)
+    if proc.returncode != 0:
+        raise RuntimeError(f"the flood clients failed:\n{proc.stderr[-3000:]}")
+    raw = json.loads(proc.stdout.strip().splitlines()[-1])
+    flood, lat, mismatches = raw["flood"], raw["lat"], raw["mismatches"]
     sessions = list(app.sessions.values())
     lat_ms = np.array(lat) * 1e3
     return {
@@ -134,7 +154,13 @@ def main(argv=None) -> int:
     ap.add_argument("--clients", type=int, default=19)
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--rate", type=float, default=200.0)
+    ap.add_argument("--clients-only", metavar="URL", help=argparse.SUPPRESS)  # the child process of run_flood
     args = ap.parse_args(argv)
+    if args.clients_only:
+        import json
+
+        print(json.dumps(drive_clients(args.clients_only, args.clients, args.seconds, args.rate)))
+        return 0
     from viz.server import ArmtolServer
 
     app = ArmtolServer(kin.puma560(), host="127.0.0.1", port=0)

@@ -76,14 +76,21 @@ class ViserTestClient:
             self._ingest(raw)
 
     async def wait_for(self, pred, timeout: float = 20.0):
+        """Read messages until ``pred()`` holds (checked after each one) or ``timeout`` s pass."""
         loop = asyncio.get_running_loop()
         end = loop.time() + timeout
-        while loop.time() < end:
+        while True:
             v = pred()
             if v:
                 return v
-            await self.pump(0.2)
-        raise TimeoutError("condition not met")
+            left = end - loop.time()
+            if left <= 0:
+                raise TimeoutError("condition not met")
+            try:
+                raw = await asyncio.wait_for(self.ws.recv(), left)
+            except TimeoutError:
+                continue
+            self._ingest(raw)
 
     async def set_value(self, label: str, value) -> None:
         uuid = self.labels[label]

@@ -382,7 +382,8 @@ class SceneDrawer:
         if pe is None or not show:
             return
         P = pe.position.astype(np.float32)
-        segs = np.stack([P[:-1], P[1:]], axis=1)
+        line = P[np.unique(np.linspace(0, len(P) - 1, min(len(P), 1500)).round().astype(int))]  # enough for the eye
+        segs = np.stack([line[:-1], line[1:]], axis=1)
         self.path_line = self.scene.add_line_segments("/armtol/path/line", segs, colors=PATH_RGB, thickness=3.0,
                                                       thickness_units="screen")
         if ellipsoids:

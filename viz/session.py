@@ -177,11 +177,21 @@ class Session:
 
     def wait_idle(self, timeout: float = 60.0) -> bool:
         """Wait until every change made so far is computed and drawn (tests, benchmarks)."""
-        with self.lock:
-            job = self._job
-        if job is not None:
-            job.join(timeout)
-        return self.worker.wait_idle(timeout)
+        import time
+
+        end = time.monotonic() + timeout
+        while True:
+            with self.lock:
+                job = self._job
+            if job is not None:
+                job.join(max(0.0, end - time.monotonic()))
+            if not self.worker.wait_idle(max(0.0, end - time.monotonic())):
+                return False
+            if not any(p.busy() for p in self.panels.values()) and (self._job is None or not self._job.is_alive()):
+                return self.worker.wait_idle(max(0.0, end - time.monotonic()))
+            if time.monotonic() > end:
+                return False
+            time.sleep(0.02)  # a deferred plot is due within a second
 
     def close(self) -> None:
         with self.lock:

@@ -9,9 +9,10 @@ merged: latest value wins) and runs the heavy part on the shared :class:`Compute
 Fairness: a worker has at most one job in the pool at a time and the pool serves jobs in arrival
 order, so with S busy sessions each waits for at most S − 1 other jobs, however fast any one tab
 sends. And a worker that is asked again as soon as it is done (a tab that sends faster than it can
-be served) rests for as long as its last batch took before the next one: no session holds more
-than half of the time of a compute thread (or of Python's global interpreter lock) while others
-wait, and an interactive tab, whose batches are short, barely notices the rule.
+be served) rests four times as long as its last batch took (at most 1 s) before the next one: no
+session holds more than a fifth of the time of a compute thread (or of Python's global interpreter
+lock, which the compiled kernels keep while they run), and an interactive tab, whose batches are
+short (< 20 ms), is never held.
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ class SessionWorker:
     """
 
     def __init__(self, process: Callable[[set[str]], None], on_error: Callable[[BaseException], None],
-                 name: str, max_rest: float = 0.25) -> None:
+                 name: str, max_rest: float = 1.0, rest_factor: float = 4.0) -> None:
         self._process = process
         self._on_error = on_error
         self._cond = threading.Condition()
@@ -60,6 +61,7 @@ class SessionWorker:
         self._closed = False
         self.processed = 0  # batches processed (tests and benchmarks read it)
         self.max_rest = max_rest
+        self.rest_factor = rest_factor
         self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
         self._thread.start()
 
@@ -86,7 +88,7 @@ class SessionWorker:
         while True:
             with self._cond:
                 if self._pending and took > 0.02:  # asked again at once after a long batch: rest first
-                    self._cond.wait_for(lambda: self._closed, min(took, self.max_rest))
+                    self._cond.wait_for(lambda: self._closed, min(self.rest_factor * took, self.max_rest))
                 self._cond.wait_for(lambda: self._closed or self._pending)
                 if self._closed:
                     return

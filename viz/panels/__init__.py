@@ -8,6 +8,7 @@ never draws scene nodes of another tab. The hooks a panel may implement:
 - ``after_view(view)``: a new view was drawn (refresh texts that show its numbers).
 - ``readout_extra(view)``: markdown appended to the readout.
 - ``close()``: the session ends (stop background threads).
+- ``busy()``: work still scheduled outside the worker.
 """
 
 from __future__ import annotations
@@ -37,6 +38,10 @@ class Panel:
 
     def close(self) -> None:
         pass
+
+    def busy(self) -> bool:
+        """Work of this panel still scheduled (a deferred plot, say): :meth:`Session.wait_idle` waits for it."""
+        return False
 
 
 def build_panels(session) -> dict[str, Panel]:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import threading
+import time
 
 import numpy as np
 
@@ -17,6 +18,9 @@ from .. import figures, limits
 from . import Panel
 
 PLOT_POINTS = 400
+PLOT_INTERVAL = 1.0
+"""Seconds between two plot updates of one session (a plot is a large message for every tab's
+event loop to send; the last state is always plotted)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,6 +45,8 @@ class PathPanel(Panel):
         self.errors = None  # kin.trajectory.PathErrors of self.path
         self._plotted = None  # (errors, exaggeration, speed) last sent to the plots
         self._framed = None  # the waypoints the camera was last framed for
+        self._plotted_at = -1e9
+        self._replot: threading.Timer | None = None
         self.md = g.add_markdown("No waypoints yet: set a pose in the Arm tab, then add it.")
         add = g.add_button("add current pose as waypoint")
         s.on_click(add, self._on_add)
@@ -92,6 +98,14 @@ class PathPanel(Panel):
         key = (id(self.errors), view.exaggeration, self.speed)
         if self.errors is None or key == self._plotted:
             return
+        now = time.monotonic()
+        if now - self._plotted_at < PLOT_INTERVAL:  # a plot is a large message: at most one a second
+            if self._replot is None or not self._replot.is_alive():
+                self._replot = threading.Timer(PLOT_INTERVAL - (now - self._plotted_at), s.request, ("view",))
+                self._replot.daemon = True
+                self._replot.start()
+            return
+        self._plotted_at = now
         framed = (len(self.waypoints), tuple(np.round(self.waypoints[-1], 9)))
         if framed != self._framed:  # a new path: show all of it
             self._framed = framed
@@ -208,3 +222,8 @@ class PathPanel(Panel):
 
     def close(self) -> None:
         self._stop.set()
+        if self._replot is not None:
+            self._replot.cancel()
+
+    def busy(self) -> bool:
+        return self._replot is not None and self._replot.is_alive()
