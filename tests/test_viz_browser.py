@@ -265,7 +265,7 @@ def test_path_plots_and_full_size(browser, app):
     dismiss_notifications(page)
     path = s.panels["path"]
     with s.lock:
-        path.add_waypoints([s.state.q, s.state.q + np.radians([40, 20, -30, 10, 10, 0])])
+        path.add_waypoints([s.state.q, s.state.q + np.radians([-40, 20, -30, 10, 10, 0])])
     assert s.wait_idle(60)
     page.get_by_role("tab", name="Path").click()
     page.locator(".js-plotly-plot").first.wait_for(timeout=60000)

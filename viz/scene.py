@@ -387,14 +387,14 @@ class SceneDrawer:
         self.path_line = self.scene.add_line_segments("/armtol/path/line", segs, colors=PATH_RGB, thickness=3.0,
                                                       thickness_units="screen")
         if ellipsoids:
-            idx = np.arange(0, len(P), max(1, len(P) // 24))
-            verts, faces = _icosphere()
-            scales = np.maximum(pe.ellipsoid.radii[idx] * exaggeration, 1e-9).astype(np.float32)
-            self.path_balls = self.scene.add_batched_meshes_simple(
-                "/armtol/path/ellipsoids", verts, faces,
-                batched_wxyzs=geometry.ellipsoid_pose(pe.ellipsoid.axes[idx]).astype(np.float32),
-                batched_positions=P[idx], batched_scales=scales, batched_colors=ELLIPSOID_RGB, opacity=None,
-                lod="off", cast_shadow=False)
+            # outlines (three principal sections each), not surfaces: at the view's factor neighbouring
+            # ellipsoids overlap, and solid ones would hide the path and each other
+            idx = np.unique(np.linspace(0, len(P) - 1, min(len(P), 9)).round().astype(int))
+            rings = [geometry.ellipse_rings(P[i], np.maximum(pe.ellipsoid.radii[i] * exaggeration, 1e-9),
+                                            pe.ellipsoid.axes[i], n=32) for i in idx]
+            self.path_balls = self.scene.add_line_segments(
+                "/armtol/path/ellipsoids", np.concatenate(rings).astype(np.float32), colors=ELLIPSOID_RGB,
+                thickness=1.2, thickness_units="screen")
 
     def draw_workspace(self, points, rgb, on_click, show: bool) -> None:
         """The workspace map: small spheres at ``points (N, 3)`` coloured ``rgb (N, 3)``; a click calls
@@ -462,9 +462,3 @@ class SceneDrawer:
         target = target - 0.22 * extent * right  # shift the look-at so the arm sits left of the panel
         return target + view_dir * 1.2 * extent, target
 
-
-def _icosphere():
-    import trimesh
-
-    m = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
-    return np.asarray(m.vertices, dtype=np.float32), np.asarray(m.faces, dtype=np.uint32)

@@ -19,7 +19,7 @@ def legend_html(view, layers: dict, have: dict) -> str:
         "box": f"eq. (10) per-axis bounds, e_g of eq. (11) ({view.mode}), {k}",
         "cloud": (f"tool points of {view.mc.n_samples} Monte Carlo arms, {k}" if view.mc is not None
                   else "off: set Monte Carlo samples in Tolerances"),
-        "path": "the tool path; red beads: ellipsoids along it" if have.get("path") else "off: add waypoints in Path",
+        "path": "the tool path; red outlines: the ellipsoids along it" if have.get("path") else "off: add waypoints in Path",
         "calibrated": ("the perturbed arm with compensated commands; green ellipsoid: what calibration leaves, " + k
                        if have.get("calibrated") else "off: run Calibration"),
         "frames": "DH frames 0 … n (x red, y green, z blue)",

@@ -19,7 +19,7 @@ STEPS = (
      "the exact kinematics): they fill the ellipsoid, and almost none reaches the box's corners."),
     ("4 · along a path",
      "The error changes with the pose. The arm now plays a path between two poses; the Path tab plots the "
-     "errors along it, and red beads show the ellipsoid at points of the path."),
+     "errors along it, and red outlines show the ellipsoid at points of the path."),
     ("5 · which tolerance matters",
      "The DOE tab runs a 2⁴ design on the current tolerances (low = half, high = the value set) and ranks the "
      "effects: at this pose the link lengths (Δa) and offsets (Δd) dominate. Try other poses and tolerances."),
