@@ -38,20 +38,59 @@ def timed(fn, repeat: int) -> tuple[float, object]:
 
 
 def dask_runs(robot, q, n_samples: int, repeat: int) -> dict:
+    """Best times on a LocalCluster of 1 and of 2 single-threaded workers, both clusters up at once
+    and the runs alternated, so that both see the same background load."""
     from distributed import Client, LocalCluster
 
     ref = W.accuracy_map(robot, q[:64], TOL, n_samples=n_samples, seed=1)
-    times = {}
-    for workers in (1, 2):
-        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                          env={"NUMBA_NUM_THREADS": "1"}, silence_logs=40) as cluster, Client(cluster) as client:
-            # compile on every worker first (numba's cache makes it quick), then time
-            client.run(lambda: W.accuracy_map(kin.puma560(), q[:8], TOL, n_samples=4))
-            small = W.accuracy_map(robot, q[:64], TOL, n_samples=n_samples, seed=1, client=client)
+    clusters, clients = {}, {}
+    try:
+        for workers in (1, 2):
+            clusters[workers] = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                             dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"}, silence_logs=40)
+            clients[workers] = Client(clusters[workers])
+            # compile on every worker first (numba's cache makes it quick), and check the result
+            clients[workers].run(lambda: W.accuracy_map(kin.puma560(), q[:4096], TOL, n_samples=2))
+            small = W.accuracy_map(robot, q[:64], TOL, n_samples=n_samples, seed=1, client=clients[workers])
             assert np.array_equal(small.mc_rms, ref.mc_rms), "Dask result differs from in-process"
-            times[workers], _ = timed(lambda c=client: W.accuracy_map(robot, q, TOL, n_samples=n_samples, seed=1,
-                                                                      client=c), repeat)
+        times = {1: float("inf"), 2: float("inf")}
+        for _ in range(repeat):
+            for workers in (1, 2):
+                t, _ = timed(lambda c=clients[workers]: W.accuracy_map(robot, q, TOL, n_samples=n_samples, seed=1,
+                                                                        client=c), 1)
+                times[workers] = min(times[workers], t)
+    finally:
+        for c in clients.values():
+            c.close()
+        for c in clusters.values():
+            c.close()
     return times
+
+
+def thread_scaling(robot, repeat: int) -> float:
+    """Speed-up of the chain kernel alone (its parallel build, output preallocated) from 1 to 2 numba
+    threads in this run: the machine's own ceiling for 2-way parallelism (about 2 on two idle cores,
+    less when other work shares them)."""
+    from kin import _kernels
+
+    N = 1 << 19
+    q = np.random.default_rng(2).uniform(-np.pi, np.pi, (N, robot.n))
+    P = np.ascontiguousarray(robot.params).reshape(1, robot.n, 4)
+    out = np.empty((N, 1, 4, 4))
+    eye = np.eye(4)
+    args = (P, np.zeros((1, robot.n, 4)), np.cos(P[:, :, 0]), np.sin(P[:, :, 0]), q, robot.is_revolute,
+            robot.modified, eye, eye, True, True, N, out, False)
+    _kernels._parallel(*args)
+    best = {1: float("inf"), 2: float("inf")}
+    threads = numba.get_num_threads()
+    try:
+        for _ in range(3 * repeat):
+            for k in (1, 2):
+                numba.set_num_threads(min(k, threads))
+                best[k] = min(best[k], best_of(lambda: _kernels._parallel(*args), 1))
+    finally:
+        numba.set_num_threads(threads)
+    return best[1] / best[2]
 
 
 def main(argv=None) -> int:
@@ -78,8 +117,9 @@ def main(argv=None) -> int:
     t_in, _ = timed(lambda: W.accuracy_map(robot, q_mc, TOL, n_samples=k_mc, seed=1), max(1, repeat - 1))
     res["mc_map"] = {"poses": n_mc, "samples": k_mc, "seconds": t_in, "perturbed_per_s": n_mc * k_mc / t_in}
 
+    res["thread_scaling"] = thread_scaling(robot, repeat)
     if not args.no_dask:
-        d = dask_runs(robot, q_mc, k_mc, max(1, repeat - 1))
+        d = dask_runs(robot, q_mc, k_mc, repeat)
         res["dask"] = {"t1": d[1], "t2": d[2], "efficiency": d[1] / (2 * d[2]), "in_process": t_in,
                        "overhead_2_workers_vs_in_process": d[2] / t_in - 1.0}
 
@@ -108,7 +148,8 @@ def main(argv=None) -> int:
     res["monte_carlo"] = {"samples": N, "seconds": t_mc, "per_s": N / t_mc}
 
     fo, mc = res["first_order_map"], res["mc_map"]
-    print(f"machine: {res['numba_threads']} numba threads")
+    print(f"machine: {res['numba_threads']} numba threads; the chain kernel runs {res['thread_scaling']:.2f}x faster "
+          "on 2 threads than on 1 in this run (2.0 on two idle cores)")
     print(f"first-order map, {fo['poses']:,} PUMA poses        {fo['seconds']:8.2f} s   (target <= 2 s for 10^6)")
     print(f"Monte Carlo map, {mc['poses']:,} poses x {mc['samples']:,}   {mc['seconds']:8.2f} s   "
           f"(target <= 10 s for 10^4 x 10^3; {mc['perturbed_per_s'] / 1e6:.2f} M perturbed poses/s)")
