@@ -75,6 +75,9 @@ class cluster_client:
             from distributed import Client, LocalCluster
         except ImportError:
             raise ValueError(f"{option}: needs Dask (pip install 'armtol[cluster]')") from None
+        import logging
+
+        logging.getLogger("distributed").setLevel(logging.ERROR)  # no INFO chatter on stderr, at start or close
         if self.workers is not None:
             self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
                                         dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"},

@@ -40,8 +40,11 @@ def timed(fn, repeat: int) -> tuple[float, object]:
 def dask_runs(robot, q, n_samples: int, repeat: int) -> dict:
     """Best times on a LocalCluster of 1 and of 2 single-threaded workers, both clusters up at once
     and the runs alternated, so that both see the same background load."""
+    import logging
+
     from distributed import Client, LocalCluster
 
+    logging.getLogger("distributed").setLevel(logging.ERROR)
     ref = W.accuracy_map(robot, q[:64], TOL, n_samples=n_samples, seed=1)
     clusters, clients = {}, {}
     try:
