@@ -208,9 +208,12 @@ def _chain(params, delta, ca, sa, q, revolute, modified, base, tool, base_eye, t
             g[3, 3] = 1.0
 
 
-# 'nsz' and 'arcp' change no result here (there is no division and no signed-zero test; checked
-# bit-identical against the strict build) but setting any fastmath flag lets LLVM vectorise the
-# block loops, about 2x faster. Flags that assume finite inputs ('nnan', 'ninf') are not used.
+# 'nsz' and 'arcp' change no result of the chain (it has no division and no signed-zero test) but
+# setting any fastmath flag lets LLVM vectorise the block loops, about 2x faster. The kernels below
+# that divide (pose error, first-order ellipsoid) may differ from a strict build in the last bit.
+# No flag reassociates or contracts, so every pose's result is the same in the vectorised loop, its
+# scalar remainder, the serial and the parallel build (what keeps accuracy maps bit-identical for any
+# chunking). Flags that assume finite inputs ('nnan', 'ninf') are not used.
 _FLAGS = {"nsz", "arcp"}
 
 
