@@ -329,7 +329,15 @@ def _pose_error_rows(A, B, position, out, near_pi, start, stop):
         vz = 0.5 * (e10 - e01)
         s = np.sqrt(vx * vx + vy * vy + vz * vz)
         cos = 0.5 * (e00 + e11 + e22 - 1.0)
-        scale = 1.0 if s < 1e-12 else np.arctan2(s, cos) / s
+        if s < 1e-12:
+            scale = 1.0
+        elif cos > 0.0 and s < 1e-3 * cos:
+            # small angles (every Monte Carlo error): atan(t)/s = (1 - t²/3 + t⁴/5 - ...)/cos with
+            # t = s/cos < 1e-3; the first omitted term is below 1.5e-19 of the result. No libm call.
+            t2 = (s / cos) * (s / cos)
+            scale = (1.0 - t2 * (1.0 / 3.0 - t2 * 0.2)) / cos
+        else:
+            scale = np.arctan2(s, cos) / s
         out[i, o] = vx * scale
         out[i, o + 1] = vy * scale
         out[i, o + 2] = vz * scale

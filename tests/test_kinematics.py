@@ -237,6 +237,20 @@ def test_pose_error_kernel_matches_the_numpy_formulas(puma):
     E = T[:, :3, :3] @ np.swapaxes(T0[:, :3, :3], -1, -2)
     np.testing.assert_allclose(e[:, 3:], _rotation_error_numpy(E), atol=1e-12)
     np.testing.assert_allclose(kin.pose_error(T[:5], T0[0]), kin.pose_error(T[:5], np.broadcast_to(T0[0], (5, 4, 4))))
+    # small rotations (the series branch) against the arctan2 formula, across the switch at 1e-3 rad
+    w = rng.normal(size=(4000, 3)) * np.logspace(-11, -1, 4000)[:, None]
+    R = Rotation.from_rotvec(w).as_matrix() @ T0[0, :3, :3]
+    E = R @ T0[0, :3, :3].T
+    # (E itself carries ~1e-16 of round-off: the two differ by that much in absolute terms)
+    np.testing.assert_allclose(kin.rotation_error(R, T0[0, :3, :3]), _rotation_error_numpy(E), rtol=2e-15, atol=3e-16)
+    np.testing.assert_allclose(kin.rotation_error(R, T0[0, :3, :3]), w, rtol=1e-9, atol=1e-15)
+    # about z alone E is exact, so the small-angle series must give arctan2's value to the last bits
+    th = np.logspace(-9, -2.5, 500)
+    Rz = np.zeros((th.size, 3, 3))
+    Rz[:, 0, 0] = Rz[:, 1, 1] = np.cos(th)
+    Rz[:, 1, 0], Rz[:, 0, 1], Rz[:, 2, 2] = np.sin(th), -np.sin(th), 1.0
+    c = 0.5 * (Rz[:, 0, 0] + Rz[:, 1, 1] + Rz[:, 2, 2] - 1.0)
+    np.testing.assert_allclose(kin.rotation_error(Rz, np.eye(3))[:, 2], np.arctan2(np.sin(th), c), rtol=4e-16, atol=0)
 
 
 def test_empty_batch(puma):
