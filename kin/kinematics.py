@@ -17,7 +17,9 @@ import numpy as np
 from . import _kernels
 from .robot import DHRobot
 
-_CHUNK = 1 << 16
+_CHUNK = 1 << 12
+"""Poses per chunk of the frame-based kernels: small enough that the scratch arrays (~4 MB) stay in
+the allocator's heap and the caches (larger ones were fresh pages every chunk, ~2x slower)."""
 
 
 def _c(x: np.ndarray) -> np.ndarray:

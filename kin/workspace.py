@@ -87,8 +87,12 @@ SEED_BLOCK = 64
 """Poses per seed block: the Monte Carlo draws of poses ``[64 b, 64 b + 64)`` come from one stream,
 ``numpy.random.SeedSequence(seed).spawn(...)[b]``, whatever the chunk size or the worker."""
 
-MC_BATCH = 1 << 18
-"""Perturbed poses per kernel call in the Monte Carlo (bounds its scratch memory to ~50 MB)."""
+MC_BATCH = 1 << 14
+"""Perturbed poses per kernel call in the Monte Carlo (~6 MB of scratch). Small batches stay in the
+caches and in the allocator's heap: at 2^18 every batch was fresh pages, and the map ~1.8x slower."""
+
+FO_BATCH = 1 << 12
+"""Poses per kernel call of the first-order part, for the same reason."""
 
 FIRST_ORDER_CHUNK = 1 << 16
 """Default chunk (poses per task) without Monte Carlo."""
@@ -170,11 +174,14 @@ def _map_chunk(robot: DHRobot, q: np.ndarray, start: int, tol: Tolerances, n_sam
     """
     B = tol.as_array(robot.n)
     var = parameter_std(B, distribution, k_sigma) ** 2
-    T0 = fkine(robot, q)
-    p0 = np.ascontiguousarray(T0[:, :3, 3])
-    G = param_jacobian(robot, q)
-    axis, radii = _kernels.first_order(G, B, var, scale)
-    del G
+    N = q.shape[0]
+    p0 = np.empty((N, 3))
+    axis = np.empty((N, 3))
+    radii = np.empty((N, 3))
+    for s in range(0, N, FO_BATCH):
+        e = min(N, s + FO_BATCH)
+        p0[s:e] = fkine(robot, q[s:e])[:, :3, 3]
+        axis[s:e], radii[s:e] = _kernels.first_order(param_jacobian(robot, q[s:e]), B, var, scale)
     out = {"position": p0, "axis": axis, "radii": radii}
     if n_samples:
         out["mc_rms"], out["mc_max"] = _monte_carlo_chunk(robot, q, p0, start, tol, n_samples, distribution,
