@@ -80,7 +80,8 @@ class cluster_client:
         logging.getLogger("distributed").setLevel(logging.ERROR)  # no INFO chatter on stderr, at start or close
         if self.workers is not None:
             self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"},
+                                        dashboard_address=":0",  # any free port: no clash with a running 8787
+                                        env={"NUMBA_NUM_THREADS": "1"},
                                         silence_logs=40)
             self.client = Client(self.cluster)
         else:

@@ -50,7 +50,7 @@ def dask_runs(robot, q, n_samples: int, repeat: int) -> dict:
     try:
         for workers in (1, 2):
             clusters[workers] = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                             dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"}, silence_logs=40)
+                                             dashboard_address=":0", env={"NUMBA_NUM_THREADS": "1"}, silence_logs=40)
             clients[workers] = Client(clusters[workers])
             # compile on every worker first (numba's cache makes it quick), and check the result
             clients[workers].run(lambda: W.accuracy_map(kin.puma560(), q[:4096], TOL, n_samples=2))

@@ -79,7 +79,7 @@ def test_monte_carlo_rms_matches_first_order_covariance(puma_q):
 @pytest.fixture(scope="module")
 def cluster():
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                                   env={"NUMBA_NUM_THREADS": "1"}, silence_logs=40) as lc:
         with distributed.Client(lc) as client:
             yield client
