@@ -208,9 +208,12 @@ def _chain(params, delta, ca, sa, q, revolute, modified, base, tool, base_eye, t
             g[3, 3] = 1.0
 
 
-# 'nsz' and 'arcp' change no result here (there is no division and no signed-zero test; checked
-# bit-identical against the strict build) but setting any fastmath flag lets LLVM vectorise the
-# block loops, about 2x faster. Flags that assume finite inputs ('nnan', 'ninf') are not used.
+# 'nsz' and 'arcp' change no result of the chain (it has no division and no signed-zero test) but
+# setting any fastmath flag lets LLVM vectorise the block loops, about 2x faster. The kernels below
+# that divide (pose error, first-order ellipsoid) may differ from a strict build in the last bit.
+# No flag reassociates or contracts, so every pose's result is the same in the vectorised loop, its
+# scalar remainder, the serial and the parallel build (what keeps accuracy maps bit-identical for any
+# chunking). Flags that assume finite inputs ('nnan', 'ninf') are not used.
 _FLAGS = {"nsz", "arcp"}
 
 
@@ -326,7 +329,15 @@ def _pose_error_rows(A, B, position, out, near_pi, start, stop):
         vz = 0.5 * (e10 - e01)
         s = np.sqrt(vx * vx + vy * vy + vz * vz)
         cos = 0.5 * (e00 + e11 + e22 - 1.0)
-        scale = 1.0 if s < 1e-12 else np.arctan2(s, cos) / s
+        if s < 1e-12:
+            scale = 1.0
+        elif cos > 0.0 and s < 1e-3 * cos:
+            # small angles (every Monte Carlo error): atan(t)/s = (1 - t²/3 + t⁴/5 - ...)/cos with
+            # t = s/cos < 1e-3; the first omitted term is below 1.5e-19 of the result. No libm call.
+            t2 = (s / cos) * (s / cos)
+            scale = (1.0 - t2 * (1.0 / 3.0 - t2 * 0.2)) / cos
+        else:
+            scale = np.arctan2(s, cos) / s
         out[i, o] = vx * scale
         out[i, o + 1] = vy * scale
         out[i, o + 2] = vz * scale
