@@ -25,15 +25,24 @@ from collections.abc import Callable
 log = logging.getLogger("armtol.viz")
 
 
+def _one_kernel_thread() -> None:
+    import numba
+
+    numba.set_num_threads(1)
+
+
 class ComputePool:
     """A bounded pool for the sessions' heavy work (kinematics, Monte Carlo, studies).
 
-    ``workers`` threads: the numba kernels release the GIL, so two threads use the two cores.
+    ``workers`` threads, each running the compiled kernels on one thread of their own
+    (``numba.set_num_threads(1)`` is per calling thread): a session's Monte Carlo cannot take every
+    core while the kernel holds Python's interpreter lock, and two busy sessions use two cores.
     """
 
     def __init__(self, workers: int = 2) -> None:
         self.workers = int(workers)
-        self._pool = concurrent.futures.ThreadPoolExecutor(max_workers=self.workers, thread_name_prefix="armtol-compute")
+        self._pool = concurrent.futures.ThreadPoolExecutor(max_workers=self.workers, thread_name_prefix="armtol-compute",
+                                                           initializer=_one_kernel_thread)
 
     def run(self, fn: Callable, *args):
         """Run ``fn(*args)`` on the pool and wait for its result (exceptions propagate)."""
