@@ -298,6 +298,8 @@ def test_doe_panel_in_the_browser(browser, app):
     wait_for(lambda: page.locator(".js-plotly-plot").count() >= 2, timeout=60, what="DOE plots")
     body = page.locator("body").inner_text()
     assert "Δa" in body and "0.025 mm" in body  # levels of the current tolerances: low = half of 0.05 mm
+    assert "| factor |" not in body  # the levels table is rendered as a table, not as its markdown
+    page.locator(".js-plotly-plot").first.evaluate("e => e.scrollIntoView({block: 'center'})")
     (ARTIFACTS / "viewer-doe.png").write_bytes(settled(page))
     page.close()
 

@@ -79,7 +79,8 @@ class Session:
         self.refused = 0  # values, files and requests refused with a ValueError (shown too)
         self._job: threading.Thread | None = None
         self.scene = SceneDrawer(scene, robot, self.state.q)
-        self.readout = gui.add_markdown("computing…")
+        with gui.add_folder("Readout", expand_by_default=True):
+            self.readout = gui.add_markdown("computing…")
         self.panels = build_panels(self)
         self.worker = SessionWorker(self._process, self._worker_error, name=f"armtol-{label}")
         self.request("view", "path")

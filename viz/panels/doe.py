@@ -105,7 +105,7 @@ class DoePanel(Panel):
                 shown = 0.0 if abs(e) < 1e-12 * big else e  # round-off, not an effect
                 rows.append(f"| {an.terms[i]} | {shown:+.4g} | {an.share[i]:.1%} |")
             self.result = ex
-            self.md.content = (f"**{ex.response_label}**\n\nLevels: {levels_md}\n\n{text}\n\n" + "\n".join(rows))
+            self.md.content = (f"**{ex.response_label}**\n\nLevels:\n\n{levels_md}\n\n{text}\n\n" + "\n".join(rows))
             if self.plot_pareto is None:
                 with self.tab:
                     self.plot_pareto = self.gui.add_plotly(fig1, aspect=figures.VISER_ASPECT["doe_pareto"],
@@ -115,5 +115,5 @@ class DoePanel(Panel):
             else:
                 self.plot_pareto.figure, self.plot_interactions.figure = fig1, fig2
 
-        self.md.content = f"running: {which}…\n\nLevels: {levels_md}"
+        self.md.content = f"running: {which}…\n\nLevels:\n\n{levels_md}"
         self.session.run_job("DOE", run, done, client=getattr(event, "client", None))
