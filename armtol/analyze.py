@@ -39,7 +39,7 @@ def add_parser(sub) -> None:
     p.add_argument("--method", choices=METHODS, default="first-order",
                    help="first-order (default), exact worst case, monte-carlo, or all")
     p.add_argument("--samples", type=int, default=10_000,
-                   help=f"Monte Carlo samples (default 10000, at most {kin.propagation.MAX_SAMPLES:,}: about 17 min); "
+                   help=f"Monte Carlo samples (default 10000, at most {kin.propagation.MAX_SAMPLES:,}: about 8 min); "
                    "memory does not grow with the count, progress is shown on stderr from 200000")
     p.add_argument("--sampler", choices=("random", "sobol"), default="random",
                    help="pseudo-random draws (default) or a scrambled Sobol sequence")

@@ -1,4 +1,5 @@
-"""The ``armtol`` command: ``serve`` (the viewer), ``analyze``, ``doe``, ``calibrate``, ``allocate``, ``robots``.
+"""The ``armtol`` command: ``serve`` (the viewer), ``analyze``, ``doe``, ``calibrate``, ``workspace``,
+``sensitivity``, ``iso9283``, ``allocate``, ``robots``.
 
 The headless sub-commands never import the viewer: ``viz`` (and so viser) is imported only by
 ``armtol serve``.

@@ -281,8 +281,8 @@ def ellipsoid(cov, confidence: float = 0.95) -> Ellipsoid:
 # -- Monte Carlo on the exact kinematics -------------------------------------------------------------
 
 MAX_SAMPLES = 1_000_000_000
-"""The ceiling of :func:`monte_carlo`: at most this many pose evaluations (samples × poses). At about
-10⁶ samples/s for one pose on this project's 2-core machine that is some 17 minutes; more is refused."""
+"""The ceiling of :func:`monte_carlo`: at most this many pose evaluations (samples × poses). At the
+2–2.5 M samples/s measured for one pose on a 2-core machine that is some 7–8 minutes; more is refused."""
 
 EXACT_NORM_VALUES = 1 << 22
 """With ``keep_errors=False``, ``|e_p|`` of every sample is kept, and quantiles are exact, while

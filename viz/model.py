@@ -305,15 +305,26 @@ def readout_markdown(view: View) -> str:
     cur = a if view.mode == "accuracy" else p
     conf = f"{view.confidence * 100:g} %"
     ghost = float(np.linalg.norm(r["perturbed_arm_error_mm"]))
+    acc = view.mode == "accuracy"
+    what = "the ± tolerances" if acc else "the joint-variable (encoder) tolerances alone"
     lines = [
         f"**{view.mode.capitalize()}**, drawn ×{view.exaggeration:g}{' (auto)' if view.auto else ''}:",
         "",
-        f"- **Worst case e_g = {cur['e_g_mm']:.3f} mm** (eq. 11): the largest tool error the ± tolerances "
-        "allow, to first order; the box shows its per-axis bounds (eq. 10).",
+        f"- **Worst case e_g = {cur['e_g_mm']:.3f} mm** (eq. 11): the first-order upper bound, the box's "
+        f"corner: the most any combination of {what} moves the tool, to first order; the box shows the "
+        "per-axis bounds (eq. 10).",
         f"- **{conf} ellipsoid: {' / '.join(f'{v:.3f}' for v in cur['ellipsoid_semi_axes_mm'])} mm** "
-        f"semi-axes: {conf} of arms built within the tolerances put the tool inside it.",
-        f"- **This draw (#{view.draw_seed}): {ghost:.3f} mm off**: the orange arm is one such arm.",
+        "semi-axes: " + (f"{conf} of arms built within the tolerances put the tool inside it." if acc else
+                         f"{conf} of returns to this pose land inside it (encoder errors only)."),
+        f"- **This draw (#{view.draw_seed}): {ghost:.3f} mm off**: the orange arm is one such "
+        + ("arm." if acc else "set of joint errors."),
     ]
+    c = view.current
+    reach = np.sqrt(((c.axes * c.radii[None, :]) ** 2).sum(axis=1))  # the ellipsoid's half-width along x, y, z
+    if np.any(reach > c.axis * (1 + 1e-9)):
+        lines.append("- The ellipsoid reaches past the box: it treats the error as normal, and with few "
+                     "parameters contributing its tails overstate what bounded (± Δ) errors can do; the box "
+                     "is the hard first-order bound.")
     if "monte_carlo" in r:
         m = r["monte_carlo"]
         lines.append(f"- **Monte Carlo**, {m['samples']} arms ({m['mode']}): largest error {m['e_g_mm']:.3f} mm; "

@@ -36,7 +36,7 @@ CLOUD_RGB = (25, 25, 25)
 PATH_RGB = (135, 50, 205)
 CALIBRATED_RGB = (16, 160, 70)
 FRAME_RGB = ((220, 40, 40), (30, 160, 40), (40, 80, 230))
-WORKSPACE_RGB = (68, 1, 84)  # viridis' low end: the map's own colours run to yellow
+WORKSPACE_RGB = (33, 145, 140)  # viridis' middle: the map's own colours run from purple to yellow
 CUBE_RGB = (0, 150, 160)
 
 LAYER_COLOURS = {
@@ -183,7 +183,7 @@ class SceneDrawer:
         self.cube_nodes: list = []
         # one label for the picture, up and left of the overlays (the panel is on the right), one
         # line per visible overlay saying which number it is
-        self.label = s.add_label("/armtol/label", "", anchor="center-right", font_screen_scale=0.9, depth_test=False)
+        self.label = s.add_label("/armtol/label", "", anchor="bottom-center", font_screen_scale=1.1, depth_test=False)
         self.right = np.array([1.0, 0.0, 0.0])
 
     def set_robot(self, robot: kin.DHRobot, q: np.ndarray) -> None:
@@ -213,14 +213,15 @@ class SceneDrawer:
         cell = 0.1 if size > 0.5 else 0.05
         self._arm_nodes.append(s.add_grid("/armtol/floor", width=3 * size, height=3 * size, cell_size=cell,
                                           section_size=5 * cell, position=(0.0, 0.0, floor)))
-        edge = 1.5 * size
         self._arm_nodes.append(s.add_label("/armtol/scale_label", f"grid: {cell * 1e3:.0f} mm squares",
-                                           position=(edge * 0.9, -edge * 0.9, floor), font_screen_scale=0.7,
-                                           anchor="bottom-left"))
+                                           position=(0.3 * size, -0.45 * size - 0.12 * size, floor),
+                                           font_screen_scale=0.8, anchor="top-left"))
         axis_len = 0.2 * size
         corner = np.array([0.3 * size, -0.45 * size, floor])  # world axes beside the arm, not inside it
         self._arm_nodes.append(s.add_frame("/armtol/world", axes_length=axis_len, axes_radius=0.006 * size,
                                            position=corner))
+        self._arm_nodes.append(s.add_label("/armtol/world_label/title", "world axes (directions)", position=corner,
+                                           font_screen_scale=0.7, anchor="top-right"))
         for i, letter in enumerate("XYZ"):
             p = corner.copy()
             p[i] += 1.15 * axis_len
@@ -296,7 +297,7 @@ class SceneDrawer:
                 _put(self.box, position=tool, scale=tuple(np.maximum(cur.axis * k, 1e-9)))
                 lines.append(f"box: worst case (eq. 11) e_g = {cur.global_error * 1e3:.3f} mm")
             if ell_ok:
-                lines.append(f"ellipsoid: {view.confidence * 100:g} % of arms, semi-axes "
+                lines.append(f"ellipsoid: {view.confidence * 100:g} % of {'arms' if view.mode == 'accuracy' else 'returns'}, semi-axes "
                              + " / ".join(f"{v * 1e3:.3f}" for v in cur.radii) + " mm")
             if show_ghost:
                 lines.append(f"orange arm: this draw (#{view.draw_seed}) is "
@@ -308,7 +309,8 @@ class SceneDrawer:
                 lines.append(calib_line)
             ext = max(float(np.max(cur.axis)) * k, float(np.max(cur.radii)) * k, 0.02 * self.size)
             text = "\n".join([f"{view.mode}, all overlays drawn ×{k:g}{' (auto)' if view.auto else ''}", *lines])
-            _put(self.label, position=tool - 1.2 * ext * self.right, text=text,
+            # above the overlays, where a pose leaves open sky more often than beside the arm
+            _put(self.label, position=tool + np.array([0.0, 0.0, 1.15 * ext + 0.02 * self.size]), text=text,
                  visible=bool(lines))
 
     def _draw_cloud(self, view: View, show: bool) -> None:

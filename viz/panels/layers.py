@@ -15,7 +15,8 @@ def legend_html(view, layers: dict, have: dict) -> str:
     meaning = {
         "nominal": "the arm as designed (its DH table) at the joint values set",
         "ghost": f"one draw (#{view.draw_seed}) within the tolerances, deviation {k}",
-        "ellipsoid": f"{conf} of arms put the tool inside ({view.mode}), {k}",
+        "ellipsoid": (f"{conf} of arms put the tool inside (accuracy), {k}" if view.mode == "accuracy"
+                      else f"{conf} of returns to the pose land inside (repeatability), {k}"),
         "box": f"eq. (10) per-axis bounds, e_g of eq. (11) ({view.mode}), {k}",
         "cloud": (f"tool points of {view.mc.n_samples} Monte Carlo arms, {k}" if view.mc is not None
                   else "off: set Monte Carlo samples in Tolerances"),

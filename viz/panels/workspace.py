@@ -28,12 +28,14 @@ def colour_bar_html(lo_mm: float, hi_mm: float, median_mm: float) -> str:
     import matplotlib
 
     cmap = matplotlib.colormaps["viridis"]
+    at = 100.0 * float(np.clip((median_mm - lo_mm) / max(hi_mm - lo_mm, 1e-300), 0.15, 0.85))  # where the median is
     stops = ", ".join(f"rgb({int(r * 255)},{int(g * 255)},{int(b * 255)}) {int(t * 100)}%"
                       for t in np.linspace(0, 1, 9) for r, g, b, _ in [cmap(t)])
     return (f"<div style='font-size:0.8em'>e_g (eq. 11) of the tool point [mm]"
             f"<div style='height:12px;border-radius:3px;background:linear-gradient(to right, {stops})'></div>"
-            f"<div style='display:flex;justify-content:space-between'><span>{lo_mm:.3f}</span>"
-            f"<span>median {median_mm:.3f}</span><span>{hi_mm:.3f}</span></div></div>")
+            f"<div style='position:relative;height:1.3em'><span style='position:absolute;left:0'>{lo_mm:.3f}</span>"
+            f"<span style='position:absolute;left:{at:.1f}%;transform:translateX(-50%)'>▲ median {median_mm:.3f}</span>"
+            f"<span style='position:absolute;right:0'>{hi_mm:.3f}</span></div></div>")
 
 
 def colours(values: np.ndarray, lo: float, hi: float) -> np.ndarray:
