@@ -59,8 +59,13 @@ def _bounds(robot: DHRobot, tol: Tolerances) -> np.ndarray:
 
 def worst_case(robot: DHRobot, q, tol: Tolerances) -> WorstCase:
     """First-order worst-case tool error over the tolerance box (seed eq. 10–11)."""
-    B = _bounds(robot, tol)
-    contrib = np.abs(param_jacobian(robot, q)) * B
+    return worst_case_from_jacobian(param_jacobian(robot, q), _bounds(robot, tol))
+
+
+def worst_case_from_jacobian(G: np.ndarray, bounds: np.ndarray) -> WorstCase:
+    """:func:`worst_case` from a parameter Jacobian ``G (..., 6, n, 4)`` already computed and the
+    ``(n, 4)`` ± bounds: for callers that need several figures at the same poses."""
+    contrib = np.abs(G) * bounds
     e = contrib.sum(axis=(-2, -1))
     axis = e[..., :3]
     return WorstCase(
@@ -223,10 +228,14 @@ def covariance(
     Rows/columns: position (m) first, then rotation vector (rad). Parameter errors are independent
     with the standard deviation of :func:`kin.tolerances.parameter_std`.
     """
-    var = parameter_covariance(robot, tol, distribution, k_sigma)
-    G = param_jacobian(robot, q)
+    return covariance_from_jacobian(param_jacobian(robot, q), parameter_covariance(robot, tol, distribution, k_sigma))
+
+
+def covariance_from_jacobian(G: np.ndarray, variances: np.ndarray) -> np.ndarray:
+    """:func:`covariance` from a parameter Jacobian ``G (..., 6, n, 4)`` already computed and the
+    ``(n, 4)`` parameter variances (:func:`parameter_covariance`)."""
     Gf = G.reshape(G.shape[:-2] + (-1,))
-    return np.einsum("...ik,k,...jk->...ij", Gf, var.reshape(-1), Gf)
+    return np.einsum("...ik,k,...jk->...ij", Gf, np.asarray(variances).reshape(-1), Gf)
 
 
 def chi2_quantile(p: float, k: int) -> float:

@@ -14,8 +14,15 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from ._checks import count
-from .kinematics import fkine
-from .propagation import Ellipsoid, WorstCase, covariance, ellipsoid, worst_case
+from .kinematics import fkine, param_jacobian
+from .propagation import (
+    Ellipsoid,
+    WorstCase,
+    covariance_from_jacobian,
+    ellipsoid,
+    parameter_covariance,
+    worst_case_from_jacobian,
+)
 from .robot import DHRobot
 from .tolerances import Tolerances
 
@@ -141,11 +148,12 @@ def path_errors(
     """First-order errors along a path (or any ``(T, n)`` array of joint vectors); ``distribution``
     and ``k_sigma`` as in :func:`kin.covariance`."""
     q = path.q if isinstance(path, JointPath) else robot.check_q(path)
-    cov = covariance(robot, q, tol, distribution, k_sigma)[..., :3, :3]
+    G = param_jacobian(robot, q)  # once for all three figures
+    cov = covariance_from_jacobian(G, parameter_covariance(robot, tol, distribution, k_sigma))[..., :3, :3]
     return PathErrors(
         position=fkine(robot, q)[..., :3, 3],
-        accuracy=worst_case(robot, q, tol),
-        repeatability=worst_case(robot, q, tol.repeatability(robot.joint_types)),
+        accuracy=worst_case_from_jacobian(G, tol.as_array(robot.n)),
+        repeatability=worst_case_from_jacobian(G, tol.repeatability(robot.joint_types).as_array(robot.n)),
         ellipsoid=ellipsoid(cov, confidence),
         ellipse_xy=ellipsoid(cov[..., :2, :2], confidence),
         ellipse_xz=ellipsoid(cov[..., ::2, ::2], confidence),

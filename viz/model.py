@@ -15,11 +15,9 @@ import time
 import numpy as np
 
 import kin
+from kin import propagation
 
 from . import geometry
-
-KINDS = ("alpha", "a", "theta", "d")
-
 
 LAYERS = {  # key: (legend name, what it is)
     "nominal": "nominal arm",
@@ -55,11 +53,6 @@ def nice_factor(x: float) -> float:
     return 10.0**e  # pragma: no cover
 
 
-def home_pose(robot: kin.DHRobot) -> np.ndarray:
-    """The robot's first named pose, or zeros."""
-    return next(iter(robot.named_poses.values())).copy() if robot.named_poses else np.zeros(robot.n)
-
-
 @dataclasses.dataclass
 class ViewState:
     """One session's settings (SI inside; the GUI converts from mm and degrees).
@@ -91,7 +84,7 @@ class ViewState:
     def default(cls, robot: kin.DHRobot, draw_seed: int = 0) -> ViewState:
         """The robot at its first named pose with the seed's tolerances (a, d 0.05 mm; α, θ 0.01°)."""
         tol = kin.Tolerances.from_mm_deg(a=0.05, d=0.05, alpha=0.01, theta=0.01)
-        st = cls(robot=robot, q=home_pose(robot), bounds=tol.as_array(robot.n), draw_seed=draw_seed)
+        st = cls(robot=robot, q=robot.home_pose(), bounds=tol.as_array(robot.n), draw_seed=draw_seed)
         st.make_draw()
         return st
 
@@ -128,7 +121,7 @@ class ViewState:
         """Switch robot, keeping the per-kind tolerances of link 1 as the new all-links values."""
         per_kind = self.bounds[0] if self.bounds.size else np.zeros(4)
         self.robot = robot
-        self.q = home_pose(robot)
+        self.q = robot.home_pose()
         self.bounds = np.tile(per_kind, (robot.n, 1))
         self.make_draw()
 
@@ -221,12 +214,18 @@ class View:
         return out
 
 
-def _mode_figures(robot, q, tol, state: ViewState) -> ModeFigures:
-    wc = kin.worst_case(robot, q, tol)
-    cov = kin.covariance(robot, q, tol, state.distribution, state.k_sigma)
+def _mode_figures(G: np.ndarray, robot, tol, state: ViewState) -> ModeFigures:
+    """The figures of one mode from the pose's parameter Jacobian ``G`` (computed once per view)."""
+    wc = propagation.worst_case_from_jacobian(G, tol.as_array(robot.n))
+    cov = _covariance(G, robot, tol, state)
     ell = kin.ellipsoid(cov[:3, :3], state.confidence)
     ell_o = kin.ellipsoid(cov[3:, 3:], state.confidence)
     return ModeFigures(wc.axis, float(wc.global_error), wc.orientation, ell.radii, ell.axes, ell_o.radii)
+
+
+def _covariance(G: np.ndarray, robot, tol, state: ViewState) -> np.ndarray:
+    var = propagation.parameter_covariance(robot, tol, state.distribution, state.k_sigma)
+    return propagation.covariance_from_jacobian(G, var)
 
 
 def auto_exaggeration(reach: float, sizes) -> float:
@@ -260,8 +259,9 @@ def compute(state: ViewState, calib: dict | None = None) -> View:
     robot, q = state.robot, state.q
     tol_all = kin.Tolerances.from_array(state.bounds)
     tol_rep = tol_all.repeatability(robot.joint_types)
-    acc = _mode_figures(robot, q, tol_all, state)
-    rep = _mode_figures(robot, q, tol_rep, state)
+    G = kin.param_jacobian(robot, q)
+    acc = _mode_figures(G, robot, tol_all, state)
+    rep = _mode_figures(G, robot, tol_rep, state)
     cur = acc if state.mode == "accuracy" else rep
     nominal = geometry.skeleton(robot, q)
     ghost_raw = geometry.skeleton(robot, q, state.delta)
@@ -271,7 +271,7 @@ def compute(state: ViewState, calib: dict | None = None) -> View:
                              distribution=state.distribution, k_sigma=state.k_sigma, seed=state.draw_seed)
     cal = None
     if calib is not None:
-        cal = _calibrated(state, calib, kin.covariance(robot, q, tol_rep, state.distribution, state.k_sigma)[:3, :3])
+        cal = _calibrated(state, calib, _covariance(G, robot, tol_rep, state)[:3, :3])
     lay = state.layers
     if state.exaggeration is None:
         sizes = []
@@ -347,16 +347,6 @@ def readout_markdown(view: View) -> str:
                  f"{' / '.join(f'{v:.4f}' for v in p['orientation_deg'])} |")
     lines += ["", f"tool at ({', '.join(f'{v:.1f}' for v in r['tool_position_mm'])}) mm"]
     return "\n".join(lines)
-
-
-def joint_display(robot: kin.DHRobot, q: np.ndarray) -> np.ndarray:
-    """Joint values in display units: degrees (revolute), mm (prismatic)."""
-    return np.where(robot.is_revolute, np.degrees(q), np.asarray(q) * 1e3)
-
-
-def joint_from_display(robot: kin.DHRobot, values) -> np.ndarray:
-    v = np.asarray(values, dtype=float)
-    return np.where(robot.is_revolute, np.radians(v), v * 1e-3)
 
 
 def joint_limits_display(robot: kin.DHRobot) -> np.ndarray:

@@ -89,7 +89,7 @@ class ArmtolServer:
     def _on_connect(self, client: viser.ClientHandle) -> None:
         try:
             if self.shared_session is not None:
-                self.shared_session.set_camera(client)
+                self.shared_session.frame_camera(client)
                 return
 
             def notify(c, title, body, color=None, **kw):
@@ -98,7 +98,7 @@ class ArmtolServer:
             session = Session(client.gui, client.scene, self.robot, notify=notify, seed=client.client_id,
                               label=f"client {client.client_id}", pool=self.pool, clients=lambda: [client])
             install_update_guard(client.gui, lambda cid, h, why, v: session.refuse_type(client, h, why, v))
-            session.set_camera(client)
+            session.frame_camera(client)
             with self._lock:
                 self.sessions[client.client_id] = session
         except Exception:  # noqa: BLE001 - one failed tab must not take the server down

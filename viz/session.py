@@ -279,9 +279,6 @@ class Session:
         client.camera.position = tuple(pos)
         client.camera.look_at = tuple(target)
 
-    def set_camera(self, client) -> None:  # kept for the server's connect hook
-        self.frame_camera(client)
-
     # -- state changes used by several panels ------------------------------------------------------
     def set_robot(self, robot: kin.DHRobot) -> None:
         """Switch robot: state, every panel's controls, then (on the worker) the scene and camera."""

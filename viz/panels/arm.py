@@ -7,7 +7,7 @@ import numpy as np
 import kin
 
 from .. import limits
-from ..model import joint_display, joint_from_display, joint_limits_display
+from ..model import joint_limits_display
 from . import Panel
 
 
@@ -60,7 +60,7 @@ class ArmPanel(Panel):
         self._joint_handles, self.joint_sliders = [], []
         robot = self.state.robot
         lim = joint_limits_display(robot)
-        values = joint_display(robot, self.state.q)
+        values = robot.to_display(self.state.q)
         s = self.session
         with self.joint_folder:
             if robot.named_poses:
@@ -79,7 +79,7 @@ class ArmPanel(Panel):
                 self._joint_handles.append(h)
 
     def _on_joint(self, j: int, value: float) -> None:
-        q = self.state.q.copy()
+        q = self.state.q.copy()  # only joint j changes: the others keep their SI values exactly
         q[j] = np.radians(value) if self.state.robot.is_revolute[j] else value * 1e-3
         self.state.q = q
         self.session.request("view")
@@ -88,10 +88,10 @@ class ArmPanel(Panel):
         """Set the state's joints to ``q`` (SI, clipped to the slider limits) and show them in the sliders."""
         robot = self.state.robot
         lim = joint_limits_display(robot)
-        shown = np.clip(joint_display(robot, q), lim[:, 0], lim[:, 1])
+        shown = np.clip(robot.to_display(q), lim[:, 0], lim[:, 1])
         for h, v in zip(self.joint_sliders, shown, strict=True):
             self.session.set_widget(h, float(v))
-        self.state.q = joint_from_display(robot, shown)
+        self.state.q = robot.from_display(shown)
 
     def _on_pose(self, event) -> None:
         name = limits.check_choice("named pose", event.target.value, list(self.state.robot.named_poses))

@@ -10,7 +10,6 @@ import numpy as np
 
 import kin
 
-from ..model import joint_display
 from . import Panel
 
 
@@ -28,8 +27,8 @@ class ExportPanel(Panel):
         st, view = self.state, self.session.view
         out = {
             "robot": st.robot.name, "convention": st.robot.convention,
-            "q_display": [float(v) for v in joint_display(st.robot, st.q)],
-            "q_units": ["deg" if c == "R" else "mm" for c in st.robot.joint_types],
+            "q_display": [float(v) for v in st.robot.to_display(st.q)],
+            "q_units": list(st.robot.display_units),
             "tolerances_per_link": [
                 {"alpha_deg": float(np.degrees(b[0])), "a_mm": float(b[1] * 1e3),
                  "theta_deg": float(np.degrees(b[2])), "d_mm": float(b[3] * 1e3)} for b in st.bounds
