@@ -125,6 +125,18 @@ def session_of(app, count: int):
     return s
 
 
+def open_and_press(browser, app, tab: str, button: str, done_text: str, timeout: float = 60000):
+    """A fresh tab of the viewer: open ``tab``, press ``button``, wait for ``done_text`` and an idle session."""
+    page = open_viewer(browser, app)
+    s = session_of(app, 1)
+    dismiss_notifications(page)
+    page.get_by_role("tab", name=tab).click()
+    page.get_by_role("button", name=button).click()
+    page.get_by_text(done_text).first.wait_for(timeout=timeout)
+    assert s.wait_idle(60)
+    return page, s
+
+
 def set_layers(s, **on) -> None:
     s.state.layers.update(on)
     s.panels["layers"].sync()
@@ -288,13 +300,7 @@ def test_path_plots_and_full_size(browser, app):
 
 
 def test_doe_panel_in_the_browser(browser, app):
-    page = open_viewer(browser, app)
-    s = session_of(app, 1)
-    dismiss_notifications(page)
-    page.get_by_role("tab", name="DOE").click()
-    page.get_by_role("button", name="run at the current pose").click()
-    page.get_by_text("low (½ × set)").first.wait_for(timeout=60000)
-    assert s.wait_idle(60)
+    page, s = open_and_press(browser, app, "DOE", "run at the current pose", "low (½ × set)")
     wait_for(lambda: page.locator(".js-plotly-plot").count() >= 2, timeout=60, what="DOE plots")
     body = page.locator("body").inner_text()
     assert "Δa" in body and "0.025 mm" in body  # levels of the current tolerances: low = half of 0.05 mm
@@ -305,12 +311,7 @@ def test_doe_panel_in_the_browser(browser, app):
 
 
 def test_calibration_panel_in_the_browser(browser, app):
-    page = open_viewer(browser, app)
-    s = session_of(app, 1)
-    dismiss_notifications(page)
-    page.get_by_role("tab", name="Calibration").click()
-    page.get_by_role("button", name="measure and calibrate").click()
-    page.get_by_text("parameters identified").first.wait_for(timeout=60000)
+    page, s = open_and_press(browser, app, "Calibration", "measure and calibrate", "parameters identified")
     page.get_by_text("compensated arm").first.wait_for(timeout=60000)
     assert s.wait_idle(60)
     png = settled(page)
@@ -383,13 +384,7 @@ def test_teacher_mode_shares_one_state_pushes_the_camera_and_presents(browser):
 
 
 def test_workspace_map_in_the_browser(browser, app):
-    page = open_viewer(browser, app)
-    s = session_of(app, 1)
-    dismiss_notifications(page)
-    page.get_by_role("tab", name="Workspace").click()
-    page.get_by_role("button", name="map the workspace").click()
-    page.get_by_text("99th percentile").first.wait_for(timeout=120000)
-    assert s.wait_idle(60)
+    page, s = open_and_press(browser, app, "Workspace", "map the workspace", "99th percentile", timeout=120000)
     page.get_by_text("median").first.wait_for()
     png = settled(page)
     (ARTIFACTS / "viewer-workspace.png").write_bytes(png)
